@@ -1,0 +1,40 @@
+"""hydrajax: simulation, sweeps, fitting and diagnosis of electro-hydraulic servo systems.
+
+Physics from B. Eryilmaz, *Improved Nonlinear Modeling and Control of
+Electro-Hydraulic Systems*. Everything runs in float64: importing the package
+enables ``jax_enable_x64``.
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from ._checks import ParameterError as ParameterError
+from .components import (
+    Constant as Constant,
+    DoubleActingCylinder as DoubleActingCylinder,
+    LeakyServovalve as LeakyServovalve,
+    MassSpringDamper as MassSpringDamper,
+    OpenLoop as OpenLoop,
+    PiecewiseLinearValve as PiecewiseLinearValve,
+    Sine as Sine,
+    Supply as Supply,
+    UnifiedProportionalValve as UnifiedProportionalValve,
+    saturation as saturation,
+)
+from .kernel import (
+    SimulationResult as SimulationResult,
+    SolverSettings as SolverSettings,
+    Status as Status,
+    simulate as simulate,
+    simulate_batch as simulate_batch,
+    stack as stack,
+)
+from .systems import (
+    IncompressibleSystem as IncompressibleSystem,
+    ValveCylinderSystem as ValveCylinderSystem,
+    hydraulic_damping_ratio as hydraulic_damping_ratio,
+    hydraulic_natural_frequency as hydraulic_natural_frequency,
+)
+
+__version__ = "0.1.0"

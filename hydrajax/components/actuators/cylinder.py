@@ -1,0 +1,119 @@
+"""Double-acting hydraulic cylinder (thesis eqs. 2.6–2.9, 3.4–3.6, 5.1)."""
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import ArrayLike
+
+from ..._checks import check, nonnegative, positive
+from ..valves.base import CHAMBER_DIRECTION
+
+
+class DoubleActingCylinder(eqx.Module):
+    """Two compressible chambers with cross-port leakage and friction.
+
+    The piston position x_p is measured from mid-stroke (|x_p| <= S/2), so that
+
+        V_i = V_i0 + d_i A_i x_p,  d = (+1, −1)                  (2.8), (3.4)
+        (V_i/β) Ṗ_i = q_i − d_i A_i ẋ_p − d_i R_ip (P_1 − P_2)   (2.7), (3.4), (5.1)
+        F_hyd = A_1 P_1 − A_2 P_2,  F = F_hyd − F_f(ẋ_p)          (2.9)
+        F_f = μ s(ẋ_p) + b ẋ_p
+
+    where q_i is the valve flow into chamber i and V_i0 the chamber volume at
+    mid-stroke including lines and fittings. (The thesis's 2.8 measures x from
+    the cap end: V_10 + A_1 x, V_20 + A_2 (S − x); that is the same model with
+    x_thesis = x_p + S/2 and V_i0 = V_i0,thesis + A_i S/2.) With
+    ``constant_volume=True`` the chamber volumes are frozen at V_i0 (eqs. 3.5–3.6).
+
+    s(v) is sgn(v) when ``friction_velocity`` is 0 and tanh(v/v_s) otherwise: a
+    smooth Coulomb law that replaces the stick phase (|v| ≲ v_s) by a steep viscous
+    slope μ/v_s. It removes the discontinuity that makes adaptive solvers stall
+    at every velocity reversal, at the price of letting the piston creep under
+    loads below μ.
+
+    Attributes:
+        areas: (A_1, A_2) piston areas [m²].
+        volumes: (V_10, V_20) chamber volumes at mid-stroke [m³].
+        stroke: S, total piston stroke [m]; ends at x_p = ±S/2.
+        bulk_modulus: β [Pa].
+        leakage_coefficient: R_ip, cross-piston leakage [m³/(s·Pa)].
+        coulomb_friction: μ [N].
+        viscous_friction: b_f [N·s/m].
+        friction_velocity: v_s, smoothing width of sgn [m/s] (0 = exact sgn).
+        constant_volume: freeze V_i at V_i0 (eq. 3.5) (static).
+    """
+
+    areas: ArrayLike = eqx.field(converter=jnp.asarray)
+    volumes: ArrayLike = eqx.field(converter=jnp.asarray)
+    stroke: ArrayLike
+    bulk_modulus: ArrayLike
+    leakage_coefficient: ArrayLike = 0.0
+    coulomb_friction: ArrayLike = 0.0
+    viscous_friction: ArrayLike = 0.0
+    friction_velocity: ArrayLike = 0.0
+    constant_volume: bool = eqx.field(static=True, default=False)
+
+    units: ClassVar[dict] = {
+        "areas": "m^2", "volumes": "m^3", "stroke": "m", "bulk_modulus": "Pa",
+        "leakage_coefficient": "m^3/(s Pa)", "coulomb_friction": "N",
+        "viscous_friction": "N s/m", "friction_velocity": "m/s",
+    }
+
+    def __check_init__(self):
+        name = "DoubleActingCylinder"
+        positive(name, "areas", self.areas, "m^2")
+        positive(name, "volumes", self.volumes, "m^3")
+        for field in ("areas", "volumes"):
+            check(name, field, getattr(self, field), "", lambda a: a.shape[-1:] == (2,),
+                  "an array of shape (..., 2): (chamber 1, chamber 2)")
+        positive(name, "stroke", self.stroke, "m")
+        positive(name, "bulk_modulus", self.bulk_modulus, "Pa")
+        nonnegative(name, "leakage_coefficient", self.leakage_coefficient, "m^3/(s Pa)")
+        nonnegative(name, "coulomb_friction", self.coulomb_friction, "N")
+        nonnegative(name, "viscous_friction", self.viscous_friction, "N s/m")
+        nonnegative(name, "friction_velocity", self.friction_velocity, "m/s")
+        if not self.constant_volume:
+            areas, stroke = np.asarray(self.areas), np.asarray(self.stroke)
+            check(name, "volumes", self.volumes, "m^3",
+                  lambda v: v - areas * stroke[..., None] / 2 > 0,
+                  f"> areas·stroke/2 = {areas * stroke[..., None] / 2} m³ "
+                  "(each chamber must keep a positive volume at the end of stroke)")
+
+    @classmethod
+    def symmetric(cls, area, total_volume, stroke, bulk_modulus, leakage_coefficient=0.0,
+                  constant_volume=False, **friction):
+        """Equal areas A and V_10 = V_20 = V_t/2 (Section 3.3)."""
+        a = jnp.stack([jnp.asarray(area, float)] * 2, axis=-1)
+        v = jnp.stack([jnp.asarray(total_volume, float) / 2] * 2, axis=-1)
+        return cls(a, v, stroke, bulk_modulus, leakage_coefficient,
+                   constant_volume=constant_volume, **friction)
+
+    def chamber_volumes(self, x):
+        """(V_1, V_2) [m³] at piston position x [m]."""
+        if self.constant_volume:
+            return self.volumes
+        return self.volumes + CHAMBER_DIRECTION * self.areas * x
+
+    def pressure_rates(self, x, v, pressures, inflows):
+        """(Ṗ_1, Ṗ_2) [Pa/s] from continuity (2.7) given valve inflows q_i [m³/s]."""
+        leak = self.leakage_coefficient * (pressures[0] - pressures[1])
+        net = inflows - CHAMBER_DIRECTION * (self.areas * v + leak)
+        return self.bulk_modulus / self.chamber_volumes(x) * net
+
+    def hydraulic_force(self, pressures):
+        """F_hyd = A_1 P_1 − A_2 P_2 [N]."""
+        return jnp.sum(CHAMBER_DIRECTION * self.areas * pressures)
+
+    def friction_force(self, v):
+        """F_f = μ s(v) + b_f v [N]."""
+        vs = self.friction_velocity
+        smooth = vs > 0
+        vs_safe = jnp.where(smooth, vs, 1.0)
+        sign = jnp.where(smooth, jnp.tanh(v / vs_safe), jnp.sign(v))
+        return self.coulomb_friction * sign + self.viscous_friction * v
+
+    def net_force(self, pressures, v):
+        """F = F_hyd − F_f, eq. (2.9) [N]."""
+        return self.hydraulic_force(pressures) - self.friction_force(v)

@@ -1,0 +1,10 @@
+"""The simulation kernel: one entry point over diffrax, statuses, batching."""
+
+from .simulate import (
+    SimulationResult as SimulationResult,
+    simulate as simulate,
+    simulate_batch as simulate_batch,
+    stack as stack,
+)
+from .solver import SolverSettings as SolverSettings
+from .status import Status as Status, describe as describe

@@ -1,0 +1,139 @@
+"""The one simulation entry point: a system over a time span with diffrax."""
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array
+
+from ..systems.base import AbstractSystem
+from .solver import SolverSettings
+from .status import Status
+
+#: Default pressure margin as a fraction of P_S − P_R (see ``simulate``).
+DEFAULT_PRESSURE_MARGIN_FRACTION = 0.1
+
+
+class SimulationResult(eqx.Module):
+    """What one (or a batch of) simulation(s) returns.
+
+    Attributes:
+        ts: save times [s], shape (..., n).
+        states: states at ``ts`` in SI units, shape (..., n, n_states). After an
+            early stop (see ``status``) the remaining rows are ``inf``.
+        outputs: derived quantities at ``ts`` (dict of arrays (..., n)).
+        status: :class:`Status` code per scenario (int).
+        num_steps: solver steps taken (accepted + rejected) per scenario.
+        num_accepted_steps: accepted steps per scenario.
+        t_final: time the solve ended [s].
+    """
+
+    ts: Array
+    states: Array
+    outputs: dict
+    status: Array
+    num_steps: Array
+    num_accepted_steps: Array
+    t_final: Array
+
+
+def _status(sol, ys) -> Array:
+    result = sol.result
+    status = jnp.asarray(Status.SUCCESS, jnp.int32)
+    failed = result != diffrax.RESULTS.successful
+    status = jnp.where(failed, Status.SOLVER_FAILURE, status)
+    status = jnp.where(result == diffrax.RESULTS.max_steps_reached, Status.MAX_STEPS, status)
+    stroke, pressure, nonfinite = sol.event_mask
+    event = result == diffrax.RESULTS.event_occurred
+    status = jnp.where(event & pressure, Status.PRESSURE_OUT_OF_RANGE, status)
+    status = jnp.where(event & stroke, Status.OUT_OF_STROKE, status)
+    status = jnp.where(event & nonfinite, Status.NON_FINITE, status)
+    bad_values = ~jnp.all(jnp.isfinite(ys))
+    return jnp.where((status == Status.SUCCESS) & bad_values, Status.NON_FINITE, status)
+
+
+@eqx.filter_jit
+def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
+             pressure_margin=None, adjoint=None) -> SimulationResult:
+    """Integrate ``system`` from ``t0`` to ``ts[-1]`` and save at ``ts``.
+
+    Never raises on a failed solve (``throw=False``): the outcome is
+    ``result.status``. The solve stops early — and says why — when the piston
+    leaves the stroke, a chamber pressure leaves [P_R − margin, P_S + margin]
+    (``pressure_margin`` [Pa], default 0.1·(P_S − P_R)), or a state becomes
+    non-finite. States are integrated scaled by ``system.state_scale()``.
+
+    Batches: ``jax.vmap(lambda s: simulate(s, ts, settings))(stack(systems))``,
+    or :func:`simulate_batch`; each lane keeps its own step sizes and status.
+
+    Args:
+        system: an assembled system.
+        ts: save times [s], increasing, ``ts[0] >= t0``.
+        settings: solver and tolerances (:class:`SolverSettings`).
+        t0: start time [s].
+        pressure_margin: [Pa].
+        adjoint: diffrax adjoint (e.g. ``diffrax.ForwardMode()`` for forward-mode
+            Jacobians); default recursive checkpointing (reverse mode).
+    """
+    ts = jnp.asarray(ts, float)
+    scale = system.state_scale()
+    if pressure_margin is None:
+        supply = getattr(system, "supply", None)
+        pressure_margin = (DEFAULT_PRESSURE_MARGIN_FRACTION * supply.pressure_difference
+                           if supply is not None else jnp.inf)
+
+    def field(t, z, args):
+        return system.vector_field(t, z * scale) / scale
+
+    def out_of_stroke(t, z, args, **kwargs):
+        return system.out_of_stroke(z * scale)
+
+    def pressure(t, z, args, **kwargs):
+        return system.pressure_out_of_range(z * scale, pressure_margin)
+
+    def nonfinite(t, z, args, **kwargs):
+        return ~jnp.all(jnp.isfinite(z))
+
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(field),
+        settings.make_solver(),
+        t0=t0,
+        t1=ts[-1],
+        dt0=settings.dt0,
+        y0=system.initial_state() / scale,
+        saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=settings.make_controller(),
+        event=diffrax.Event((out_of_stroke, pressure, nonfinite)),
+        max_steps=settings.max_steps,
+        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        throw=False,
+    )
+    ys = sol.ys * scale
+    outputs = jax.vmap(system.outputs)(ts, ys)
+    return SimulationResult(
+        ts=ts,
+        states=ys,
+        outputs=outputs,
+        status=_status(sol, ys),
+        num_steps=sol.stats["num_steps"],
+        num_accepted_steps=sol.stats["num_accepted_steps"],
+        t_final=sol.ts[-1] if sol.ts is not None else ts[-1],
+    )
+
+
+def simulate_batch(systems: AbstractSystem, ts, settings: SolverSettings, *,
+                   batched_ts: bool = False, **kwargs) -> SimulationResult:
+    """``simulate`` vmapped over a stacked batch of systems (see :func:`stack`).
+
+    With ``batched_ts=True`` each scenario has its own save times (``ts`` of
+    shape (batch, n))."""
+    return eqx.filter_vmap(
+        lambda s, t: simulate(s, t, settings, **kwargs),
+        in_axes=(eqx.if_array(0), 0 if batched_ts else None),
+    )(systems, ts)
+
+
+def stack(items):
+    """Stack identically structured pytrees (systems, components) along a new
+    leading batch axis. Static fields must agree."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x) for x in xs]), *items)

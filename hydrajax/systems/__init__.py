@@ -1,0 +1,10 @@
+"""Systems: components assembled into right-hand sides, plus derived quantities."""
+
+from .base import AbstractSystem as AbstractSystem
+from .incompressible import IncompressibleSystem as IncompressibleSystem
+from .linear import (
+    hydraulic_damping_ratio as hydraulic_damping_ratio,
+    hydraulic_natural_frequency as hydraulic_natural_frequency,
+    velocity_transfer_function as velocity_transfer_function,
+)
+from .valve_cylinder import ValveCylinderSystem as ValveCylinderSystem

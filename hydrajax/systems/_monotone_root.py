@@ -1,0 +1,47 @@
+"""Root of a decreasing scalar function on a bracket, differentiable by the
+implicit function theorem (``jax.lax.custom_root``)."""
+
+import jax
+import jax.numpy as jnp
+
+
+def decreasing_root(g, lower, upper, xtol, max_iterations=100):
+    """p in [lower, upper] with g(p) = 0 for a strictly decreasing g.
+
+    Safeguarded Newton: a Newton step is taken when it stays inside the current
+    bracket, a bisection step otherwise. If g has no zero in the bracket the
+    nearer end is returned (g(lower) < 0 → lower, g(upper) > 0 → upper): for the
+    incompressible valve model this is the saturated load pressure
+    |P_L| = P_S − P_R. Converged when the bracket is shorter than ``xtol`` or g
+    is exactly 0; ``max_iterations`` bounds the loop.
+
+    Derivatives with respect to values closed over by ``g`` follow from
+    dp = −(∂g/∂θ)/(∂g/∂p) at the root.
+    """
+
+    def solve(fn, guess):
+        g_lo, g_hi = fn(lower), fn(upper)
+
+        def cond(carry):
+            lo, hi, p, it = carry
+            return (hi - lo > xtol) & (it < max_iterations) & (fn(p) != 0)
+
+        def body(carry):
+            lo, hi, p, it = carry
+            gp, dg = jax.value_and_grad(fn)(p)
+            lo = jnp.where(gp > 0, p, lo)
+            hi = jnp.where(gp > 0, hi, p)
+            newton = p - gp / jnp.where(dg < 0, dg, -1.0)
+            ok = (dg < 0) & (newton > lo) & (newton < hi) & jnp.isfinite(newton)
+            p = jnp.where(ok, newton, 0.5 * (lo + hi))
+            return lo, hi, p, it + 1
+
+        mid = jnp.clip(guess, lower, upper)
+        _, _, root, _ = jax.lax.while_loop(cond, body, (lower, upper, mid, 0))
+        root = jnp.where(g_lo <= 0, lower, root)
+        return jnp.where(g_hi >= 0, upper, root)
+
+    def tangent_solve(fn, y):
+        return y / fn(1.0)
+
+    return jax.lax.custom_root(g, 0.5 * (lower + upper), solve, tangent_solve)

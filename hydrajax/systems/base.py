@@ -1,0 +1,42 @@
+"""Abstract system: an assembled right-hand side with its derived outputs."""
+
+import abc
+
+import equinox as eqx
+
+
+class AbstractSystem(eqx.Module):
+    """A system of ODEs y' = f(t, y) assembled from components.
+
+    Concrete systems define the state layout (``state_names``), a
+    characteristic magnitude per state (``state_scale``, used by the kernel to
+    integrate in scaled units so that one rtol/atol fits positions and
+    pressures alike), the initial state, derived outputs and the failure
+    conditions the kernel watches for.
+    """
+
+    state_names: eqx.AbstractClassVar[tuple[str, ...]]
+
+    @abc.abstractmethod
+    def initial_state(self):
+        """y(t0) in SI units."""
+
+    @abc.abstractmethod
+    def vector_field(self, t, y):
+        """dy/dt in SI units."""
+
+    @abc.abstractmethod
+    def state_scale(self):
+        """Characteristic magnitude of each state, same shape as y."""
+
+    @abc.abstractmethod
+    def outputs(self, t, y):
+        """Derived quantities at (t, y): dict of scalars in SI units."""
+
+    @abc.abstractmethod
+    def out_of_stroke(self, y):
+        """True where the piston has left the stroke."""
+
+    @abc.abstractmethod
+    def pressure_out_of_range(self, y, margin):
+        """True where a chamber pressure has left [P_R − margin, P_S + margin]."""
