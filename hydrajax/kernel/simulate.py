@@ -25,7 +25,8 @@ class SimulationResult(eqx.Module):
         status: :class:`Status` code per scenario (int).
         num_steps: solver steps taken (accepted + rejected) per scenario.
         num_accepted_steps: accepted steps per scenario.
-        t_final: time the solve ended [s].
+        t_final: time the solve ended [s] (before ``ts[-1]`` after an early stop).
+        final_state: state at ``t_final`` [SI].
     """
 
     ts: Array
@@ -35,6 +36,7 @@ class SimulationResult(eqx.Module):
     num_steps: Array
     num_accepted_steps: Array
     t_final: Array
+    final_state: Array
 
 
 def _status(sol, ys) -> Array:
@@ -101,14 +103,14 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
         t1=ts[-1],
         dt0=settings.dt0,
         y0=system.initial_state() / scale,
-        saveat=diffrax.SaveAt(ts=ts),
+        saveat=diffrax.SaveAt(subs=[diffrax.SubSaveAt(ts=ts), diffrax.SubSaveAt(t1=True)]),
         stepsize_controller=settings.make_controller(),
         event=diffrax.Event((out_of_stroke, pressure, nonfinite)),
         max_steps=settings.max_steps,
         adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
         throw=False,
     )
-    ys = sol.ys * scale
+    ys = sol.ys[0] * scale[None, :]
     outputs = jax.vmap(system.outputs)(ts, ys)
     return SimulationResult(
         ts=ts,
@@ -117,7 +119,8 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
         status=_status(sol, ys),
         num_steps=sol.stats["num_steps"],
         num_accepted_steps=sol.stats["num_accepted_steps"],
-        t_final=sol.ts[-1] if sol.ts is not None else ts[-1],
+        t_final=sol.ts[1][-1],
+        final_state=sol.ys[1][-1] * scale,
     )
 
 
