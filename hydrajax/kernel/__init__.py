@@ -2,6 +2,7 @@
 
 from .simulate import (
     SimulationResult as SimulationResult,
+    default_adjoint as default_adjoint,
     simulate as simulate,
     simulate_batch as simulate_batch,
     stack as stack,

@@ -39,7 +39,7 @@ class SimulationResult(eqx.Module):
     final_state: Array
 
 
-def _status(sol, ys) -> Array:
+def _status(sol, ys, final_rate) -> Array:
     result = sol.result
     status = jnp.asarray(Status.SUCCESS, jnp.int32)
     failed = result != diffrax.RESULTS.successful
@@ -51,7 +51,28 @@ def _status(sol, ys) -> Array:
     status = jnp.where(event & stroke, Status.OUT_OF_STROKE, status)
     status = jnp.where(event & nonfinite, Status.NON_FINITE, status)
     bad_values = ~jnp.all(jnp.isfinite(ys))
-    return jnp.where((status == Status.SUCCESS) & bad_values, Status.NON_FINITE, status)
+    status = jnp.where((status == Status.SUCCESS) & bad_values, Status.NON_FINITE, status)
+    # A non-finite right-hand side makes the controller reject every step, so
+    # the solve ends on max_steps or a step-size failure with finite states:
+    # name the cause.
+    stalled = (status == Status.MAX_STEPS) | (status == Status.SOLVER_FAILURE)
+    return jnp.where(stalled & ~jnp.all(jnp.isfinite(final_rate)), Status.NON_FINITE, status)
+
+
+def default_adjoint(settings: SolverSettings):
+    """Reverse-mode adjoint that checkpoints every step.
+
+    diffrax's default ``RecursiveCheckpointAdjoint()`` keeps O(log n) checkpoints
+    and recomputes the steps in between on the backward pass. That is only
+    correct if the recomputation takes the same accept/reject decisions as the
+    forward pass. For this model family (kinks from spool saturation and land
+    opening, tight tolerances) it does not, when the forward and backward passes
+    are compiled as separate programs (``jax.grad`` of a jitted call): the
+    gradient of the nominal Chapter 3 piston position w.r.t. α came out 26.2
+    instead of 63.45 (finite differences and forward mode agree on 63.45).
+    One checkpoint per step removes the recomputation; it costs memory only when
+    differentiating (O(max_steps) states per scenario)."""
+    return diffrax.RecursiveCheckpointAdjoint(checkpoints=settings.max_steps)
 
 
 @eqx.filter_jit
@@ -75,7 +96,7 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
         t0: start time [s].
         pressure_margin: [Pa].
         adjoint: diffrax adjoint (e.g. ``diffrax.ForwardMode()`` for forward-mode
-            Jacobians); default recursive checkpointing (reverse mode).
+            Jacobians); default :func:`default_adjoint`.
     """
     ts = jnp.asarray(ts, float)
     scale = system.state_scale()
@@ -107,20 +128,22 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
         stepsize_controller=settings.make_controller(),
         event=diffrax.Event((out_of_stroke, pressure, nonfinite)),
         max_steps=settings.max_steps,
-        adjoint=diffrax.RecursiveCheckpointAdjoint() if adjoint is None else adjoint,
+        adjoint=default_adjoint(settings) if adjoint is None else adjoint,
         throw=False,
     )
     ys = sol.ys[0] * scale[None, :]
+    t_final, final_state = sol.ts[1][-1], sol.ys[1][-1] * scale
+    final_rate = system.vector_field(t_final, final_state)
     outputs = jax.vmap(system.outputs)(ts, ys)
     return SimulationResult(
         ts=ts,
         states=ys,
         outputs=outputs,
-        status=_status(sol, ys),
+        status=_status(sol, ys, final_rate),
         num_steps=sol.stats["num_steps"],
         num_accepted_steps=sol.stats["num_accepted_steps"],
-        t_final=sol.ts[1][-1],
-        final_state=sol.ys[1][-1] * scale,
+        t_final=t_final,
+        final_state=final_state,
     )
 
 
