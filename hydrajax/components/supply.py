@@ -22,7 +22,7 @@ class Supply(eqx.Module):
         nonnegative("Supply", "return_pressure", self.return_pressure, "Pa")
         check("Supply", "supply_pressure", self.supply_pressure, "Pa",
               lambda a: a > np.asarray(self.return_pressure, dtype=float),
-              f"> return_pressure={np.asarray(self.return_pressure)} Pa")
+              f"> return_pressure={self.return_pressure} Pa")
 
     @property
     def pressure_difference(self):

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ..._checks import check, nonnegative, positive
+from ..._checks import _concrete, check, nonnegative, positive
 from ..valves.base import CHAMBER_DIRECTION
 
 
@@ -74,8 +74,8 @@ class DoubleActingCylinder(eqx.Module):
         nonnegative(name, "coulomb_friction", self.coulomb_friction, "N")
         nonnegative(name, "viscous_friction", self.viscous_friction, "N s/m")
         nonnegative(name, "friction_velocity", self.friction_velocity, "m/s")
-        if not self.constant_volume:
-            areas, stroke = np.asarray(self.areas), np.asarray(self.stroke)
+        areas, stroke = _concrete(self.areas), _concrete(self.stroke)
+        if not self.constant_volume and areas is not None and stroke is not None:
             check(name, "volumes", self.volumes, "m^3",
                   lambda v: v - areas * stroke[..., None] / 2 > 0,
                   f"> areas·stroke/2 = {areas * stroke[..., None] / 2} m³ "

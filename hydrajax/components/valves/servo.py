@@ -65,9 +65,14 @@ class LeakyServovalve(AbstractValve):
             nonnegative(name, field, getattr(self, field), "1")
         for field in ("supply_coefficients", "return_coefficients",
                       "supply_leakage_gains", "return_leakage_gains"):
-            check(name, field, getattr(self, field), "", lambda a: a.shape[-1:] == (2,),
+            check(name, field, getattr(self, field), self.units[field],
+                  lambda a: a.shape[-1:] == (2,),
                   "an array of shape (..., 2): (port 1, port 2)")
         positive(name, "null_opening", self.null_opening, "[x]")
+        batch = np.shape(self.supply_coefficients)[:-1]
+        check(name, "null_opening", self.null_opening, "[x]",
+              lambda a: a.shape == () or a.shape == batch,
+              f"a scalar (one x_0 shared by all lands) or of batch shape {batch}")
         nonnegative(name, "transition_pressure", self.transition_pressure, "Pa")
 
     @classmethod
@@ -87,6 +92,8 @@ class LeakyServovalve(AbstractValve):
                 _opening(-d, x0, self.return_leakage_gains))
 
     # --- blocked control ports (pressure-sensitivity and internal-leakage tests) ---
+    # These closed forms assume the square-root orifice law of (4.4)–(4.5), i.e.
+    # transition_pressure = 0; with a laminar transition they are approximations.
 
     def blocked_port_ratios(self, x):
         """f_i(x) of eqs. (4.7) and (4.9): (K_S a_S / (K_R a_R))² per chamber, shape (2,).
