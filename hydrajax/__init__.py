@@ -12,10 +12,14 @@ _jax.config.update("jax_enable_x64", True)
 from ._checks import ParameterError as ParameterError
 from .components import (
     Constant as Constant,
+    CubicSplineSignal as CubicSplineSignal,
     DoubleActingCylinder as DoubleActingCylinder,
     LeakyServovalve as LeakyServovalve,
     MassSpringDamper as MassSpringDamper,
+    FeedbackLinearisingController as FeedbackLinearisingController,
+    NominalPlant as NominalPlant,
     OpenLoop as OpenLoop,
+    SingularPerturbationController as SingularPerturbationController,
     PiecewiseLinearValve as PiecewiseLinearValve,
     Sine as Sine,
     Supply as Supply,
@@ -33,6 +37,7 @@ from .kernel import (
 from .systems import (
     IncompressibleSystem as IncompressibleSystem,
     ValveCylinderSystem as ValveCylinderSystem,
+    VaryingBulkModulusSystem as VaryingBulkModulusSystem,
     hydraulic_damping_ratio as hydraulic_damping_ratio,
     hydraulic_natural_frequency as hydraulic_natural_frequency,
 )

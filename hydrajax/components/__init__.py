@@ -2,8 +2,17 @@
 
 from .actuators.cylinder import DoubleActingCylinder as DoubleActingCylinder
 from .controllers.base import AbstractController as AbstractController, OpenLoop as OpenLoop
+from .controllers.feedback_linearising import (
+    FeedbackLinearisingController as FeedbackLinearisingController,
+)
+from .controllers.nominal import NominalPlant as NominalPlant
+from .controllers.singular_perturbation import (
+    SingularPerturbationController as SingularPerturbationController,
+)
 from .inputs.base import AbstractSignal as AbstractSignal
 from .inputs.constant import Constant as Constant
+from .inputs.cubic_spline import CubicSplineSignal as CubicSplineSignal
+from .inputs.derivatives import time_derivatives as time_derivatives
 from .inputs.sine import Sine as Sine
 from .loads.mass_spring_damper import MassSpringDamper as MassSpringDamper
 from .orifice import orifice_pressure_factor as orifice_pressure_factor

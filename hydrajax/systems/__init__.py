@@ -8,3 +8,4 @@ from .linear import (
     velocity_transfer_function as velocity_transfer_function,
 )
 from .valve_cylinder import ValveCylinderSystem as ValveCylinderSystem
+from .varying_bulk_modulus import VaryingBulkModulusSystem as VaryingBulkModulusSystem
