@@ -95,6 +95,10 @@ class ValveCylinderSystem(AbstractSystem):
         }
 
     def out_of_stroke(self, y):
+        """|x_p| > S/2. Never true for a constant-volume cylinder: eqs. (3.5)–(3.6)
+        idealise the piston as staying near mid-stroke, so that model has no ends."""
+        if self.cylinder.constant_volume:
+            return jnp.zeros((), bool)
         return jnp.abs(y[0]) > self.cylinder.stroke / 2
 
     def pressure_out_of_range(self, y, margin):

@@ -25,7 +25,9 @@ class DoubleActingCylinder(eqx.Module):
     mid-stroke including lines and fittings. (The thesis's 2.8 measures x from
     the cap end: V_10 + A_1 x, V_20 + A_2 (S − x); that is the same model with
     x_thesis = x_p + S/2 and V_i0 = V_i0,thesis + A_i S/2.) With
-    ``constant_volume=True`` the chamber volumes are frozen at V_i0 (eqs. 3.5–3.6).
+    ``constant_volume=True`` the chamber volumes are frozen at V_i0 (eqs. 3.5–3.6);
+    that idealisation has no end stops, so the kernel's out-of-stroke status is
+    not raised for it (the stroke is still used for state scaling).
 
     s(v) is sgn(v) when ``friction_velocity`` is 0 and tanh(v/v_s) otherwise: a
     smooth Coulomb law that replaces the stick phase (|v| ≲ v_s) by a steep viscous
