@@ -76,6 +76,12 @@ def test_end_of_stroke_is_a_status():
     res = hj.simulate(full_system(2.0), jnp.linspace(0, 0.25, 11), TIGHT)
     assert res.status == hj.Status.OUT_OF_STROKE
     assert float(res.t_final) < 0.25
+    # the stop is the first accepted step past the end stop
+    assert STROKE / 2 < float(jnp.abs(res.final_state[0])) < 1.02 * STROKE / 2
+    # the constant-volume idealisation (3.5)-(3.6) has no end stops
+    const = hj.simulate(full_system(2.0, constant_volume=True), jnp.linspace(0, 0.25, 11), TIGHT)
+    assert const.status == hj.Status.SUCCESS
+    assert float(jnp.max(jnp.abs(const.states[:, 0]))) > STROKE / 2
 
 
 @pytest.mark.parametrize(
