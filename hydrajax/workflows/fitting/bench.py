@@ -1,0 +1,164 @@
+"""Fitting the Chapter 4 leakage model to static bench curves, and describing the misfit.
+
+Curves arrive as plain arrays in SI units (the face reads the files): input
+current x [A] and, per test,
+
+* ``leakage``: total internal leakage Q_S [m³/s], ports blocked, at P_S − P_R;
+* ``pressure_gain``: load pressure P_L [Pa], ports blocked, at P_S − P_R;
+* ``flow_gain``: no-load control flow [m³/s] at a valve pressure drop ΔP_V,
+  with the bench's sign convention ``sign`` (±1).
+
+All curves are fitted together with one (K, x_0, k) (or any parameter list).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..._checks import ParameterError
+from ...components.supply import Supply
+from ...components.valves.identification import identify_from_manufacturer_data
+from .channels import (
+    ValveTestModel,
+    control_flow_channel,
+    leakage_channel,
+    load_pressure_channel,
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchCurveData:
+    """One static test curve in SI units.
+
+    Attributes:
+        kind: ``"leakage"``, ``"pressure_gain"`` or ``"flow_gain"``.
+        x: input current [A], file order.
+        y: Q_S [m³/s], P_L [Pa] or Q_L [m³/s].
+        sigma: noise level of ``y`` [SI unit of y] (> 0).
+        pressure_difference: P_S − P_R (leakage, pressure gain) or the valve drop
+            ΔP_V (flow gain) [Pa].
+        sign: bench sign convention of ``y`` (±1).
+        name: channel name.
+    """
+
+    kind: str
+    x: np.ndarray
+    y: np.ndarray
+    sigma: float
+    pressure_difference: float
+    sign: float = 1.0
+    name: str = ""
+
+    def __post_init__(self):
+        if self.kind not in ("leakage", "pressure_gain", "flow_gain"):
+            raise ParameterError(f"BenchCurveData(kind={self.kind!r}): expected 'leakage', "
+                                 "'pressure_gain' or 'flow_gain'")
+        if self.sign not in (1.0, -1.0):
+            raise ParameterError(f"BenchCurveData(sign={self.sign}): expected +1 or -1")
+        if not self.name:
+            object.__setattr__(self, "name", self.kind)
+
+    @property
+    def unit(self):
+        return "Pa" if self.kind == "pressure_gain" else "m^3/s"
+
+    def channel(self):
+        if self.kind == "flow_gain":
+            return control_flow_channel(self.x, self.y, self.pressure_difference, self.sigma,
+                                        sign=self.sign, name=self.name)
+        supply = Supply(float(self.pressure_difference), 0.0)
+        y = self.sign * np.asarray(self.y)
+        make = leakage_channel if self.kind == "leakage" else load_pressure_channel
+        return make(self.x, y, supply, self.sigma, name=self.name)
+
+    def predict(self, model: ValveTestModel):
+        """Model curve at ``x`` in the data's sign convention."""
+        x = jnp.asarray(self.x, float)
+        if self.kind == "flow_gain":
+            return self.sign * model.control_flow(x, self.pressure_difference)
+        supply = Supply(float(self.pressure_difference), 0.0)
+        if self.kind == "leakage":
+            return self.sign * model.internal_leakage(x, supply)
+        return self.sign * model.load_pressure(x, supply)
+
+
+def closed_form_from_curves(curves: dict, rated_input: float):
+    """Section 4.4 estimate from bench curves, or the reason it does not exist.
+
+    Rated flow = mean |flow| at |x| >= 0.98·rated_input; null leakage = mean Q_S
+    within ±1 % of the rated input around null; P_L(x_0) interpolated.
+
+    Returns:
+        (LeakageParameters or None, dict of the inputs used, error message or None).
+    """
+    fg, lk, pg = curves["flow_gain"], curves["leakage"], curves["pressure_gain"]
+    xf, yf = np.asarray(fg.x), fg.sign * np.asarray(fg.y)
+    rated = np.abs(xf) >= 0.98 * rated_input
+    rated_flow = float(np.mean(np.abs(yf[rated]))) if np.any(rated) else float("nan")
+    xl, yl = np.asarray(lk.x), lk.sign * np.asarray(lk.y)
+    near = np.abs(xl) <= 0.01 * rated_input
+    null_leakage = float(np.mean(yl[near])) if np.any(near) else float(np.max(yl))
+    used = {"rated_flow": rated_flow, "rated_input": rated_input,
+            "rated_pressure_drop": fg.pressure_difference, "null_leakage": null_leakage,
+            "pressure_difference": lk.pressure_difference}
+    try:
+        est = identify_from_manufacturer_data(
+            rated_flow, rated_input, null_leakage, np.asarray(pg.x),
+            pg.sign * np.asarray(pg.y), pg.pressure_difference,
+            rated_pressure_drop=fg.pressure_difference)
+    except ParameterError as e:
+        return None, used, str(e)
+    return est, used, None
+
+
+def describe_misfit(curve: BenchCurveData, model: ValveTestModel, rated_input: float) -> dict:
+    """Numbers that describe where the model misses a curve.
+
+    * rms misfit overall, near null (|x| < 10 % rated) and far from null (|x| > 60 %);
+    * mean residual far from null (a constant offset shows here);
+    * for each sweep direction (rising / falling x, from the file order): rms misfit
+      and, for the pressure gain, the input where P_L crosses zero.
+    """
+    x, y = np.asarray(curve.x), np.asarray(curve.y)
+    pred = np.asarray(curve.predict(model))
+    r = pred - y
+    out = {"rms": float(np.sqrt(np.mean(r**2)))}
+    near, far = np.abs(x) < 0.1 * rated_input, np.abs(x) > 0.6 * rated_input
+    for lab, sel in (("near_null", near), ("far_from_null", far)):
+        if np.any(sel):
+            out[f"rms_{lab}"] = float(np.sqrt(np.mean(r[sel] ** 2)))
+            out[f"mean_residual_{lab}"] = float(np.mean(r[sel]))
+            out[f"mean_measured_{lab}"] = float(np.mean(y[sel]))
+            out[f"mean_model_{lab}"] = float(np.mean(pred[sel]))
+    direction = sweep_direction(x)
+    for lab, sel in (("rising", direction > 0), ("falling", direction < 0)):
+        if np.any(sel):
+            out[f"rms_{lab}"] = float(np.sqrt(np.mean(r[sel] ** 2)))
+            if curve.kind == "pressure_gain":
+                out[f"zero_crossing_{lab}"] = _zero_crossing(x[sel], y[sel])
+    if curve.kind == "pressure_gain":
+        out["zero_crossing_model"] = _zero_crossing(x, pred)
+    return out
+
+
+def sweep_direction(x, window=None):
+    """+1 where the input is being swept up, −1 down, 0 at turning points.
+
+    Bench files repeat readings (4 significant digits), so the direction is the
+    sign of x[i + w] − x[i − w] over a window w (default 1 % of the rows)."""
+    x = np.asarray(x, float)
+    w = max(1, x.size // 100) if window is None else int(window)
+    padded = np.concatenate([np.full(w, x[0]), x, np.full(w, x[-1])])
+    return np.sign(padded[2 * w:] - padded[:-2 * w])
+
+
+def _zero_crossing(x, y):
+    """Input where a curve crosses zero: median x of the points with |y| < 2 % of max |y|
+    (robust to repeated readings and noise)."""
+    band = np.abs(y) < 0.02 * np.max(np.abs(y))
+    if not np.any(band):
+        return float("nan")
+    return float(np.median(x[band]))

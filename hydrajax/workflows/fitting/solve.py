@@ -1,0 +1,384 @@
+"""Least-squares fits with optimistix: estimates, covariance, identifiability, batches.
+
+    result = fit(model, parameters, channels, settings)
+
+minimises ½ Σ r² over the fitted parameters (the weighted residuals of all
+channels, see :class:`~hydrajax.workflows.fitting.Channel`) inside ``jit`` with
+an optimistix least-squares solver (Levenberg–Marquardt by default) and
+``throw=False``: a fit that fails says so in ``result.converged`` /
+``result.message`` instead of raising.
+
+At the optimum the Jacobian J of the residuals with respect to the scaled
+parameters s (log θ or θ/θ_typ) is formed by forward-mode autodiff. Its
+columns are normalised, and its singular value decomposition gives
+
+* the rank: singular values below ``singular_tolerance`` × the largest are
+  treated as zero;
+* identifiability: a parameter whose unit vector has more than
+  ``UNIDENTIFIABLE_SHARE`` of its squared length in the null space is reported by
+  name in ``result.unidentifiable`` (its standard error is ``inf``, never NaN);
+* the covariance, cov_s = (JᵀJ)⁺ on the identified subspace, mapped to θ with
+  dθ/ds and multiplied by the reduced χ² = Σr²/(n − rank) when
+  ``covariance="residual"`` (noise level estimated from the misfit) or left as
+  is when ``covariance="sigma"`` (channel sigmas are the true noise levels).
+
+Fitted parameters are differentiable with respect to the data and to every
+fixed model parameter: optimistix differentiates through the optimum by the
+implicit function theorem (``optx.ImplicitAdjoint``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jaxtyping import Array
+
+from ..._checks import ParameterError, positive
+from .parameters import FitParameter, ParameterSet
+
+#: A parameter is unidentifiable when more than this share of its squared unit
+#: vector lies in the numerical null space of the normalised Jacobian.
+UNIDENTIFIABLE_SHARE = 0.1
+
+SOLVERS = {
+    "levenberg_marquardt": optx.LevenbergMarquardt,
+    "indirect_levenberg_marquardt": optx.IndirectLevenbergMarquardt,
+    "gauss_newton": optx.GaussNewton,
+    "dogleg": optx.Dogleg,
+    "bfgs": optx.BFGS,
+}
+
+COVARIANCES = ("residual", "sigma")
+
+
+class FitSettings(eqx.Module):
+    """How to solve. The tolerances have no defaults.
+
+    Attributes:
+        rtol, atol: optimistix convergence tolerances (on the internal, scaled
+            parameters and on the cost) [-].
+        max_steps: solver step budget (static).
+        solver: one of ``levenberg_marquardt`` (default), ``indirect_levenberg_marquardt``,
+            ``gauss_newton``, ``dogleg``, ``bfgs`` (static).
+        covariance: ``"residual"`` (scale by the reduced χ²) or ``"sigma"`` (static).
+        singular_tolerance: relative singular value below which the normalised
+            Jacobian is rank deficient [-].
+    """
+
+    rtol: float
+    atol: float
+    max_steps: int = eqx.field(static=True)
+    solver: str = eqx.field(static=True, default="levenberg_marquardt")
+    covariance: str = eqx.field(static=True, default="residual")
+    singular_tolerance: float = 1e-8
+
+    def __check_init__(self):
+        if self.solver not in SOLVERS:
+            raise ParameterError(f"FitSettings(solver={self.solver!r}): unknown solver; "
+                                 f"expected one of {sorted(SOLVERS)}")
+        if self.covariance not in COVARIANCES:
+            raise ParameterError(f"FitSettings(covariance={self.covariance!r}): expected one "
+                                 f"of {COVARIANCES}")
+        positive("FitSettings", "rtol", self.rtol, "1")
+        positive("FitSettings", "atol", self.atol, "1")
+        positive("FitSettings", "singular_tolerance", self.singular_tolerance, "1")
+        if not (isinstance(self.max_steps, int) and self.max_steps > 0):
+            raise ParameterError(f"FitSettings(max_steps={self.max_steps!r}): max_steps must "
+                                 "be a positive integer")
+
+    def make_solver(self):
+        return SOLVERS[self.solver](rtol=self.rtol, atol=self.atol)
+
+
+class FitResult(eqx.Module):
+    """Outcome of a fit (leading batch axes under :func:`fit_many`).
+
+    Attributes:
+        names, units: parameter names and SI units (static).
+        channel_names: channel names (static).
+        estimates: fitted θ, shape (..., p), in ``units``.
+        initial: starting θ, shape (..., p).
+        standard_errors: √diag(covariance), ``inf`` for unidentifiable parameters.
+        covariance: (..., p, p) in θ units (zero rows/columns for unidentifiable ones).
+        correlation: (..., p, p).
+        identifiable: (..., p) bool.
+        at_bound: (..., p) bool: the estimate sits on a bound.
+        singular_values: of the column-normalised Jacobian, descending, (..., p).
+        rank: numerical rank of the Jacobian.
+        residuals: weighted residuals at the optimum, (..., n).
+        channel_rms: dict name -> rms of (prediction − observed) in the channel's unit.
+        channel_residuals: dict name -> prediction − observed in the channel's unit.
+        cost: ½ Σ r².
+        reduced_chi2: Σ r² / (n − rank).
+        num_residuals: n (static).
+        result_code: optimistix result index (int).
+        num_steps: solver steps taken.
+        converged: the solver reported success.
+        model: the model with the estimates inserted.
+    """
+
+    names: tuple = eqx.field(static=True)
+    units: tuple = eqx.field(static=True)
+    channel_names: tuple = eqx.field(static=True)
+    estimates: Array
+    initial: Array
+    standard_errors: Array
+    covariance: Array
+    correlation: Array
+    identifiable: Array
+    at_bound: Array
+    singular_values: Array
+    rank: Array
+    residuals: Array
+    channel_rms: dict
+    channel_residuals: dict
+    cost: Array
+    reduced_chi2: Array
+    num_residuals: int = eqx.field(static=True)
+    result_code: Array
+    num_steps: Array
+    converged: Array
+    model: object
+
+    # --- presentation (outside jit, one fit at a time) ---------------------------
+    @property
+    def message(self) -> str:
+        """The solver's outcome in words (first fit of a batch: index it first)."""
+        code = int(np.asarray(self.result_code).ravel()[0])
+        msg = optx.RESULTS._index_to_message[code]
+        return "converged" if code == 0 else msg
+
+    @property
+    def unidentifiable(self) -> tuple[str, ...]:
+        """Names of parameters the data do not determine (single fit)."""
+        ident = np.asarray(self.identifiable)
+        if ident.ndim != 1:
+            raise ValueError("FitResult.unidentifiable: index a single fit of the batch first")
+        return tuple(n for n, ok in zip(self.names, ident) if not ok)
+
+    def __getitem__(self, i):
+        """One fit of a batch: ``result[i]``."""
+        return jax.tree.map(lambda a: a[i] if eqx.is_array(a) and a.ndim > 0 else a, self)
+
+    def as_dict(self) -> dict:
+        """Plain-Python summary (single fit)."""
+        est, se = np.asarray(self.estimates), np.asarray(self.standard_errors)
+        return {
+            "parameters": {n: {"value": float(v), "standard_error": float(s), "unit": u,
+                               "identifiable": bool(i), "at_bound": bool(b)}
+                           for n, v, s, u, i, b in zip(self.names, est, se, self.units,
+                                                       np.asarray(self.identifiable),
+                                                       np.asarray(self.at_bound))},
+            "correlation": np.asarray(self.correlation).tolist(),
+            "converged": bool(self.converged),
+            "message": self.message,
+            "num_steps": int(self.num_steps),
+            "cost": float(self.cost),
+            "reduced_chi2": float(self.reduced_chi2),
+            "num_residuals": int(self.num_residuals),
+            "rank": int(self.rank),
+            "unidentifiable": list(self.unidentifiable),
+            "channel_rms": {k: float(v) for k, v in self.channel_rms.items()},
+        }
+
+    def summary(self) -> str:
+        """A short human-readable report (single fit)."""
+        lines = [f"fit {self.message} after {int(self.num_steps)} steps; "
+                 f"n = {self.num_residuals}, rank {int(self.rank)}/{len(self.names)}, "
+                 f"reduced chi2 = {float(self.reduced_chi2):.4g}"]
+        for n, v, s, u, b in zip(self.names, np.asarray(self.estimates),
+                                 np.asarray(self.standard_errors), self.units,
+                                 np.asarray(self.at_bound)):
+            rel = f" ({100 * s / abs(v):.3g} %)" if np.isfinite(s) and v != 0 else ""
+            flag = "  [at bound]" if b else ""
+            lines.append(f"  {n:>10s} = {v:.6g} ± {s:.3g} {u}{rel}{flag}")
+        if self.unidentifiable:
+            lines.append("  not identifiable from these data: " + ", ".join(self.unidentifiable))
+        for k, v in self.channel_rms.items():
+            lines.append(f"  rms misfit {k}: {float(v):.4g}")
+        return "\n".join(lines)
+
+
+def _residual_vector(pset: ParameterSet, model, channels, theta):
+    m = pset.insert(model, theta)
+    return jnp.concatenate([c.residuals(m).ravel() for c in channels])
+
+
+def _diagnostics(pset, model, channels, theta, n, settings):
+    s_hat = pset.s_from_theta(theta)
+    jac = jax.jacfwd(lambda s: _residual_vector(pset, model, channels, pset.theta_from_s(s)))(s_hat)
+    norms = jnp.sqrt(jnp.sum(jac * jac, axis=0))
+    safe = jnp.where(norms > 0, norms, 1.0)
+    jn = jac / safe[None, :]
+    _, sv, vt = jnp.linalg.svd(jn, full_matrices=False)
+    smax = jnp.maximum(sv[0], jnp.finfo(float).tiny)
+    keep = sv > settings.singular_tolerance * smax
+    inv_sv2 = jnp.where(keep, 1.0 / jnp.where(keep, sv, 1.0) ** 2, 0.0)
+    v = vt.T
+    cov_n = (v * inv_sv2[None, :]) @ vt
+    null_share = jnp.sum(jnp.where(keep[None, :], 0.0, v * v), axis=1)
+    identifiable = (null_share <= UNIDENTIFIABLE_SHARE) & (norms > 0)
+    cov_s = cov_n / (safe[:, None] * safe[None, :])
+    d = pset.dtheta_ds(theta)
+    cov = cov_s * d[:, None] * d[None, :]
+    rank = jnp.sum(keep)
+    r = _residual_vector(pset, model, channels, theta)
+    chi2 = jnp.sum(r * r)
+    dof = jnp.maximum(n - rank, 1)
+    red = chi2 / dof
+    if settings.covariance == "residual":
+        cov = cov * red
+    cov = jnp.where(identifiable[:, None] & identifiable[None, :], cov, 0.0)
+    var = jnp.diag(cov)
+    se = jnp.where(identifiable, jnp.sqrt(jnp.maximum(var, 0.0)), jnp.inf)
+    sd = jnp.where(identifiable & (var > 0), jnp.sqrt(jnp.maximum(var, 0.0)), 1.0)
+    corr = jnp.where(identifiable[:, None] & identifiable[None, :],
+                     cov / (sd[:, None] * sd[None, :]), jnp.nan)
+    return se, cov, corr, identifiable, sv / smax, rank, red
+
+
+def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0,
+              diagnostics: bool):
+    channels = tuple(channels)
+    u0 = pset.u_from_theta(theta0)
+
+    def fn(u, args):
+        model_, channels_ = args
+        return _residual_vector(pset, model_, channels_, pset.theta_from_u(u))
+
+    sol = optx.least_squares(fn, settings.make_solver(), u0, args=(model, channels),
+                             max_steps=settings.max_steps, throw=False)
+    theta = pset.theta_from_u(sol.value)
+    fitted = pset.insert(model, theta)
+    n = int(sum(np.prod(c.observed.shape) for c in channels))
+    p = len(pset)
+    raw = {c.name: c.raw_residuals(fitted) for c in channels}
+    rms = {k: jnp.sqrt(jnp.mean(v * v)) for k, v in raw.items()}
+    r = jnp.concatenate([c.residuals(fitted).ravel() for c in channels])
+    if diagnostics:
+        se, cov, corr, ident, sv, rank, red = _diagnostics(pset, model, channels, theta, n,
+                                                           settings)
+    else:
+        nanp = jnp.full((p,), jnp.nan)
+        se, cov, corr = nanp, jnp.full((p, p), jnp.nan), jnp.full((p, p), jnp.nan)
+        ident, sv = jnp.ones((p,), bool), nanp
+        rank, red = jnp.asarray(p), jnp.sum(r * r) / max(n - p, 1)
+    code = sol.result._value
+    return FitResult(
+        names=pset.names, units=pset.units, channel_names=tuple(c.name for c in channels),
+        estimates=theta, initial=jnp.asarray(theta0, float), standard_errors=se,
+        covariance=cov, correlation=corr, identifiable=ident,
+        at_bound=pset.near_bound(theta), singular_values=sv, rank=rank, residuals=r,
+        channel_rms=rms, channel_residuals=raw, cost=0.5 * jnp.sum(r * r), reduced_chi2=red,
+        num_residuals=n, result_code=code, num_steps=sol.stats["num_steps"],
+        converged=code == 0, model=fitted)
+
+
+_fit_jit = eqx.filter_jit(_fit_core)
+
+
+def _arrays(tree):
+    """Python-float leaves as arrays, so that new values do not recompile."""
+    return jax.tree.map(lambda v: jnp.asarray(v, float) if isinstance(v, float) else v, tree)
+
+
+def _prepare(model, parameters, channels, initial):
+    pset = parameters if isinstance(parameters, ParameterSet) else ParameterSet.resolve(
+        model, parameters)
+    channels = tuple(channels)
+    if not channels:
+        raise ParameterError("fit: at least one data channel is needed")
+    names = [c.name for c in channels]
+    if len(set(names)) != len(names):
+        raise ParameterError(f"fit: channel names must be unique, got {names}")
+    if initial is None:
+        theta0 = pset.read(model)
+    elif isinstance(initial, dict):
+        theta0 = pset.read(model)
+        for k, v in initial.items():
+            if k not in pset.names:
+                raise ParameterError(f"fit: initial value given for unknown parameter {k!r}; "
+                                     f"fitted parameters are {list(pset.names)}")
+            theta0[pset.names.index(k)] = float(v)
+    else:
+        theta0 = np.asarray(initial, dtype=float)
+        if theta0.shape[-1:] != (len(pset),):
+            raise ParameterError(f"fit: initial has shape {theta0.shape}; expected (..., "
+                                 f"{len(pset)}) for parameters {list(pset.names)}")
+    pset.check_inside(theta0)
+    return pset, _arrays(channels), jnp.asarray(theta0)
+
+
+def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, settings: FitSettings,
+        *, initial=None, diagnostics: bool = True) -> FitResult:
+    """Fit ``parameters`` of ``model`` to ``channels`` (one compiled call).
+
+    Args:
+        model: any equinox pytree (a valve, a :class:`ValveTestModel`, a system).
+        parameters: the :class:`FitParameter` list (or a resolved :class:`ParameterSet`).
+        channels: sequence of :class:`Channel`.
+        settings: :class:`FitSettings`.
+        initial: starting values: ``None`` (read from ``model``), a dict name -> value
+            or an array (p,). Must lie strictly inside the bounds.
+        diagnostics: compute Jacobian, covariance and identifiability (turn off
+            inside ``jax.grad`` of the estimates when only those are needed).
+
+    Returns:
+        :class:`FitResult`. Never raises on non-convergence.
+    """
+    pset, channels, theta0 = _prepare(model, parameters, channels, initial)
+    if theta0.ndim != 1:
+        raise ParameterError("fit: initial must have shape (p,); use fit_many for several starts")
+    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics)
+
+
+@eqx.filter_jit
+def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_starts,
+                  batch_channels):
+    in_axes = (0 if batch_starts else None, eqx.if_array(0) if batch_channels else None)
+    return eqx.filter_vmap(
+        lambda t, c: _fit_core(model, pset, c, settings, t, diagnostics),
+        in_axes=in_axes)(theta0, channels)
+
+
+def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
+             batched_channels: bool = False, diagnostics: bool = True) -> FitResult:
+    """Many fits in one compiled, vmapped call.
+
+    Args:
+        starts: starting points (b, p) (multi-start), or ``None`` for the model's values.
+        batched_channels: ``channels`` are stacked datasets (see
+            :func:`stack_channels`), leading axis b; each row is fitted on its own.
+
+    Returns:
+        a :class:`FitResult` with a leading batch axis; ``result[i]`` is one fit and
+        :func:`best_fit` picks the lowest-cost converged one.
+    """
+    if starts is None and not batched_channels:
+        raise ParameterError("fit_many: give starts (b, p) and/or batched_channels=True")
+    pset, channels, theta0 = _prepare(model, parameters, channels, starts)
+    if starts is not None and theta0.ndim != 2:
+        raise ParameterError(f"fit_many: starts must have shape (b, {len(pset)}), got "
+                             f"{theta0.shape}")
+    return _fit_many_jit(_arrays(model), pset, channels, settings, theta0, diagnostics,
+                         starts is not None, batched_channels)
+
+
+def best_fit(results: FitResult) -> FitResult:
+    """The converged fit of lowest cost from a batch (multi-start)."""
+    cost = np.where(np.asarray(results.converged), np.asarray(results.cost), np.inf)
+    if not np.any(np.isfinite(cost)):
+        cost = np.asarray(results.cost)
+    return results[int(np.nanargmin(cost))]
+
+
+def replace_channel_data(channels, observed):
+    """Channels with new ``observed`` arrays (same order), e.g. for differentiating
+    estimates with respect to the data."""
+    return tuple(eqx.tree_at(lambda ch: ch.observed, c, jnp.asarray(o, float))
+                 for c, o in zip(channels, observed))

@@ -1,0 +1,189 @@
+"""The fitting API on problems with independent answers: scipy least squares,
+finite differences, exact degeneracies, a time series through the kernel."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.optimize
+
+import hydrajax as hj
+from hydrajax.workflows.fitting import (
+    Channel,
+    FitParameter,
+    FitSettings,
+    fit,
+    fit_many,
+    replace_channel_data,
+    time_series_channel,
+)
+
+
+class Decay(eqx.Module):
+    """y(t) = a exp(−b t) + c; ``d`` enters nowhere."""
+
+    a: jax.Array
+    b: jax.Array
+    c: jax.Array
+    d: jax.Array
+
+
+def predict_decay(m, t):
+    return m.a * jnp.exp(-m.b * t) + m.c
+
+
+def predict_product(m, t):
+    return m.a * m.b * t + m.c
+
+
+T = jnp.linspace(0.0, 4.0, 60)
+TRUE = Decay(jnp.asarray(2.0), jnp.asarray(1.3), jnp.asarray(0.4), jnp.asarray(5.0))
+SIGMA = 0.02
+NOISE = np.random.default_rng(3).standard_normal(T.shape)
+OBS = predict_decay(TRUE, T) + SIGMA * NOISE
+SETTINGS = FitSettings(rtol=1e-12, atol=1e-14, max_steps=200)
+START = Decay(jnp.asarray(1.0), jnp.asarray(0.5), jnp.asarray(0.0), jnp.asarray(5.0))
+PARAMS = [FitParameter("a", "a", 1e-3, 1e3, "log"), FitParameter("b", "b", 1e-3, 1e3, "log"),
+          FitParameter("c", "c", -10.0, 10.0, "linear")]
+
+
+@pytest.fixture(scope="module")
+def decay_fit():
+    return fit(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+
+
+def test_matches_scipy_least_squares_and_covariance(decay_fit):
+    def res(p):
+        return (p[0] * np.exp(-p[1] * np.asarray(T)) + p[2] - np.asarray(OBS)) / SIGMA
+
+    ref = scipy.optimize.least_squares(res, [1.0, 0.5, 0.0], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    r = decay_fit
+    assert bool(r.converged), r.message
+    np.testing.assert_allclose(r.estimates, ref.x, rtol=1e-8)
+    dof = T.size - 3
+    cov = np.linalg.inv(ref.jac.T @ ref.jac) * (2 * ref.cost / dof)
+    np.testing.assert_allclose(r.covariance, cov, rtol=1e-6)
+    np.testing.assert_allclose(r.standard_errors, np.sqrt(np.diag(cov)), rtol=1e-6)
+    assert r.unidentifiable == ()
+    assert float(r.channel_rms["y"]) == pytest.approx(np.sqrt(np.mean((ref.fun * SIGMA) ** 2)))
+    # the fitted model carries the estimates
+    assert float(r.model.b) == pytest.approx(float(r.estimates[1]))
+
+
+def test_sigma_covariance_is_absolute():
+    r = fit(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)],
+            FitSettings(1e-12, 1e-14, 200, covariance="sigma"))
+    scaled = fit(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+    np.testing.assert_allclose(np.asarray(r.covariance) * float(r.reduced_chi2),
+                               scaled.covariance, rtol=1e-9)
+
+
+def test_unused_parameter_reported_by_name_not_nan():
+    params = PARAMS + [FitParameter("d", "d", 1e-3, 1e3, "log")]
+    r = fit(START, params, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+    assert r.unidentifiable == ("d",)
+    se = np.asarray(r.standard_errors)
+    assert np.isinf(se[3]) and np.all(np.isfinite(se[:3])) and not np.any(np.isnan(se))
+    assert "not identifiable from these data: d" in r.summary()
+    assert int(r.rank) == 3
+
+
+def test_product_degeneracy_names_both_parameters():
+    obs = predict_product(TRUE, T)
+    r = fit(START, PARAMS, [Channel("y", predict_product, T, obs, SIGMA)], SETTINGS)
+    assert set(r.unidentifiable) == {"a", "b"}
+    assert np.isfinite(float(r.standard_errors[2]))
+    # the identified combination a·b is still fitted
+    assert float(r.estimates[0] * r.estimates[1]) == pytest.approx(2.0 * 1.3, rel=1e-8)
+
+
+def test_non_convergence_is_reported():
+    r = fit(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)],
+            FitSettings(1e-12, 1e-14, max_steps=2))
+    assert not bool(r.converged)
+    assert "maximum number of steps" in r.message
+
+
+def test_bounds_and_paths_are_checked():
+    with pytest.raises(hj.ParameterError, match=r"name='b'.*initial value 5000.*\(0.001, 1000\)"):
+        fit(Decay(jnp.asarray(1.0), jnp.asarray(5e3), jnp.asarray(0.0), jnp.asarray(1.0)),
+            PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+    with pytest.raises(hj.ParameterError, match=r"has no field 'e'"):
+        fit(START, [FitParameter("e", "e")], [Channel("y", predict_decay, T, OBS, SIGMA)],
+            SETTINGS)
+    with pytest.raises(hj.ParameterError, match="lower=-1 .* must be > 0 with scale='log'"):
+        FitParameter("a", "a", -1.0, 1.0, "log")
+    with pytest.raises(hj.ParameterError, match="lower=2 must be < upper=1"):
+        FitParameter("a", "a", 2.0, 1.0)
+    with pytest.raises(hj.ParameterError, match="index \\[2\\] is out of range"):
+        fit(hj.LeakyServovalve.symmetric(1e-5, 1e-4, 0.3),
+            [FitParameter("K", "supply_coefficients[2]")],
+            [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+    with pytest.raises(hj.ParameterError, match="sigma"):
+        Channel("y", predict_decay, T, OBS, -1.0)
+
+
+@pytest.mark.parametrize("lower,upper", [(0.5, 4.0), (0.5, None), (None, 4.0), (None, None)])
+@pytest.mark.parametrize("scale", ["log", "linear"])
+def test_internal_transform_round_trip(lower, upper, scale):
+    p = FitParameter("a", "a", lower, upper, scale, typical=2.0)
+    theta = jnp.asarray([0.6, 1.0, 3.9])
+    np.testing.assert_allclose(p.theta_from_u(p.u_from_theta(theta)), theta, rtol=1e-12)
+
+
+def test_multistart_in_one_call(decay_fit):
+    starts = np.array([[1.0, 0.5, 0.0], [6.0, 4.0, -1.0], [0.5, 0.2, 1.0]])
+    r = fit_many(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS,
+                 starts=starts)
+    assert np.all(np.asarray(r.converged))
+    np.testing.assert_allclose(r.estimates, np.broadcast_to(decay_fit.estimates, (3, 3)),
+                               rtol=1e-7)
+    np.testing.assert_allclose(r.initial, starts)
+
+
+@pytest.mark.slow
+def test_implicit_gradients_match_finite_differences():
+    """d(fitted θ)/d(sensor bias) and d(fitted θ)/d(fixed parameter d·…): implicit
+    differentiation through the optimum vs refits at ±h."""
+    channels = [Channel("y", predict_decay, T, OBS, SIGMA)]
+
+    def estimates(bias, c_fixed):
+        model = eqx.tree_at(lambda m: m.c, START, c_fixed)
+        chs = replace_channel_data(channels, [OBS + bias])
+        r = fit(model, PARAMS[:2], chs, SETTINGS, diagnostics=False)
+        return r.estimates
+
+    jac_bias = jax.jacrev(estimates, argnums=0)(0.0, 0.4)
+    jac_c = jax.jacrev(estimates, argnums=1)(0.0, 0.4)
+    h = 1e-4
+    fd_bias = (estimates(h, 0.4) - estimates(-h, 0.4)) / (2 * h)
+    fd_c = (estimates(0.0, 0.4 + h) - estimates(0.0, 0.4 - h)) / (2 * h)
+    np.testing.assert_allclose(jac_bias, fd_bias, rtol=1e-5)
+    np.testing.assert_allclose(jac_c, fd_c, rtol=1e-5)
+    # a bias and a shift of the fixed offset c act identically on a exp(-bt) + c
+    np.testing.assert_allclose(jac_bias, -jac_c, rtol=1e-8)
+
+
+def _system(mass, beta):
+    L = 0.01
+    valve = hj.UnifiedProportionalValve.symmetric(10e-6, L, 0.0)
+    cyl = hj.DoubleActingCylinder.symmetric(5.8e-4, 40e-6, 0.05, beta, 0.0)
+    return hj.ValveCylinderSystem(valve, cyl, hj.MassSpringDamper(mass, 2000.0), hj.Supply(1.6e7),
+                                  hj.OpenLoop(hj.Sine(2e-4, 40.0)))
+
+
+@pytest.mark.slow
+def test_time_series_fit_through_the_kernel():
+    """Recover the load mass and the bulk modulus from a simulated piston position
+    (noiseless), through diffrax with forward-mode sensitivities."""
+    ts = jnp.linspace(0.0, 0.02, 21)
+    solver = hj.SolverSettings("tsit5", 1e-8, 1e-10, 20000)
+    xp = hj.simulate(_system(20.0, 6.1e8), ts, solver).states[:, 0]
+    channel = time_series_channel("x_p", ts, xp, 1e-7, solver, unit="m")
+    params = [FitParameter("m", "load.mass", 1.0, 1e3, "log", "kg"),
+              FitParameter("beta", "cylinder.bulk_modulus", 1e8, 1e10, "log", "Pa")]
+    r = fit(_system(30.0, 4e8), params, [channel], FitSettings(1e-10, 1e-12, 100),
+            diagnostics=False)  # (covariance is tested above; halves the compile time)
+    assert bool(r.converged), r.message
+    np.testing.assert_allclose(r.estimates, [20.0, 6.1e8], rtol=1e-5)
