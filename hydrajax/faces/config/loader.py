@@ -1,0 +1,392 @@
+"""TOML file → validated :class:`~hydrajax.workflows.sweep.SweepSpec`.
+
+Every problem is reported before anything is compiled, as one
+:class:`ConfigError` whose lines read ``FILE: KEY.PATH: what was expected``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pydantic
+
+from ...workflows.sweep import (
+    Axis,
+    MetricSpec,
+    ModelSpec,
+    SensitivitySpec,
+    SolverSpec,
+    SweepSpec,
+    SweepSpecError,
+    TimeGrid,
+)
+from ...workflows.sweep.metrics import get_metric, metric_names
+from ...workflows.sweep.models import REQUIRED, get_model, model_names
+from ...workflows.sweep.scenario import variable_info
+from .schema import SweepConfig, format_loc
+from .units import QuantityError, to_si
+
+
+class ConfigError(ValueError):
+    """An invalid configuration file; the message names file, key path and expectation."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadedConfig:
+    """A validated configuration: the engine's spec plus what the face presents."""
+
+    path: Path
+    spec: SweepSpec
+    config: SweepConfig
+
+
+class _Errors:
+    def __init__(self, file: str):
+        self.file = file
+        self.lines: list[str] = []
+
+    def add(self, path: str, message: str) -> None:
+        self.lines.append(f"{self.file}: {path}: {message}")
+
+    def raise_if_any(self) -> None:
+        if self.lines:
+            raise ConfigError("\n".join(self.lines))
+
+
+def load_config(path: str | Path, *, smoke: bool = False) -> LoadedConfig:
+    """Read, validate and convert a sweep configuration.
+
+    With ``smoke=True`` every axis is cut to its first and last entries and the
+    ``[smoke]`` time overrides apply (a quick end-to-end check of a config)."""
+    path = Path(path)
+    errors = _Errors(str(path))
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read the file ({err.strerror})") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    try:
+        cfg = SweepConfig.model_validate(raw)
+    except pydantic.ValidationError as err:
+        for e in err.errors():
+            loc, holder = format_loc(e["loc"])
+            if e["type"] == "extra_forbidden":
+                allowed = sorted(holder.model_fields) if holder is not None else []
+                errors.add(loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}"
+                                                 if allowed else ""))
+            elif e["type"] == "missing":
+                errors.add(loc, "required key missing")
+            else:
+                errors.add(loc, f"{e['msg']} (got {e['input']!r})")
+        errors.raise_if_any()
+    spec = _to_spec(cfg, path, text, errors, smoke)
+    errors.raise_if_any()
+    return LoadedConfig(path, spec, cfg)
+
+
+def _parameter_table(cfg: SweepConfig, errors: _Errors):
+    """Union of the parameters declared by the configured models' builders."""
+    table = {}
+    for name, m in cfg.models.items():
+        try:
+            builder = get_model(m.builder)
+        except KeyError:
+            errors.add(f"models.{name}.builder",
+                       f"unknown model builder {m.builder!r}; expected one of: {', '.join(model_names())}")
+            continue
+        for p, ps in builder.parameters.items():
+            table.setdefault(p, ps)
+    return table
+
+
+def _convert(path: str, key: str, value, ps, errors: _Errors):
+    if ps.kind == "bool":
+        if not isinstance(value, bool):
+            errors.add(key, f"expected true or false (got {value!r})")
+            return None
+        return value
+    try:
+        x = to_si(value, ps.unit)
+    except QuantityError as err:
+        errors.add(key, str(err))
+        return None
+    if not ps.accepts(x):
+        errors.add(key, f"expected {ps.allowed()} (got {value!r})")
+        return None
+    return x
+
+
+def _section_values(sections: dict, table: dict, prefix: str, errors: _Errors) -> dict:
+    out = {}
+    for section, entries in sections.items():
+        for key, value in entries.items():
+            path = f"{section}.{key}"
+            ps = table.get(path)
+            if ps is None:
+                known = sorted(k.split(".", 1)[1] for k in table if k.startswith(section + "."))
+                errors.add(f"{prefix}.{path}", "unknown parameter; expected one of: " + (
+                    ", ".join(known) if known else
+                    "sections " + ", ".join(sorted({k.split('.')[0] for k in table}))))
+                continue
+            v = _convert(path, f"{prefix}.{path}", value, ps, errors)
+            if v is not None:
+                out[path] = v
+    return out
+
+
+def _axis(i: int, a, table: dict, errors: _Errors, smoke: bool) -> Axis | None:
+    key = f"axes[{i}]"
+    given = [k for k in ("values", "linspace", "logspace", "sets") if getattr(a, k) is not None]
+    if len(given) != 1:
+        errors.add(key, "exactly one of values, linspace, logspace, sets "
+                        f"(got {', '.join(given) if given else 'none'})")
+        return None
+    if (a.sets is None) == (a.path is None):
+        errors.add(key, "a path with values/linspace/logspace, or sets without a path")
+        return None
+    columns: dict[str, list] = {}
+    if a.sets is not None:
+        if not a.sets:
+            errors.add(f"{key}.sets", "at least one parameter path")
+            return None
+        lengths = {len(v) for v in a.sets.values()}
+        if len(lengths) != 1:
+            errors.add(f"{key}.sets", f"lists of equal length (got lengths "
+                                      f"{', '.join(str(len(v)) for v in a.sets.values())})")
+            return None
+        if a.labels is None:
+            errors.add(f"{key}.labels", "required for a zipped axis (one name per set)")
+            return None
+        raw = dict(a.sets)
+    else:
+        raw = {a.path: a.values if a.values is not None else None}
+    paths = list(raw)
+    units = []
+    for p in paths:
+        ps = table.get(p)
+        where = f"{key}.sets.{p}" if a.sets is not None else f"{key}.path"
+        if ps is None:
+            errors.add(where, f"unknown parameter {p!r}; expected one of: {', '.join(sorted(table))}")
+            return None
+        if ps.kind != "float":
+            errors.add(where, f"{p} is a static {ps.kind} parameter and cannot be swept")
+            return None
+        units.append(ps.unit)
+        if raw[p] is not None:
+            vals = [_convert(p, f"{where if a.sets is not None else key + '.values'}[{j}]", v, ps, errors)
+                    for j, v in enumerate(raw[p])]
+            if any(v is None for v in vals):
+                return None
+            if not vals:
+                errors.add(f"{key}.values", "at least one value")
+                return None
+        else:
+            rng = a.linspace if a.linspace is not None else a.logspace
+            rkey = f"{key}.{'linspace' if a.linspace is not None else 'logspace'}"
+            lo = _convert(p, f"{rkey}.start", rng.start, ps, errors)
+            hi = _convert(p, f"{rkey}.stop", rng.stop, ps, errors)
+            if lo is None or hi is None:
+                return None
+            if a.logspace is not None:
+                if lo <= 0 or hi <= 0:
+                    errors.add(rkey, f"positive start and stop for a logspace (got {lo:g} and {hi:g} {ps.unit})")
+                    return None
+                vals = list(np.geomspace(lo, hi, rng.num))
+            else:
+                vals = list(np.linspace(lo, hi, rng.num))
+            vals = [float(v) for v in vals]
+            bad = [v for v in vals if not ps.accepts(v)]
+            if bad:
+                errors.add(rkey, f"values {ps.allowed()} (got {bad[0]:g})")
+                return None
+        columns[p] = vals
+    n = len(columns[paths[0]])
+    labels = a.labels
+    if labels is not None and len(labels) != n:
+        errors.add(f"{key}.labels", f"{n} labels, one per entry (got {len(labels)})")
+        return None
+    if labels is not None and len(set(labels)) != len(labels):
+        errors.add(f"{key}.labels", "distinct labels")
+        return None
+    if a.path is not None and len(set(columns[paths[0]])) != n:
+        errors.add(f"{key}.values", "distinct values")
+        return None
+    keep = list(range(n))
+    if smoke and n > 2:
+        keep = [0, n - 1]
+    return Axis(a.name, tuple(paths), tuple(tuple(columns[p][j] for j in keep) for p in paths),
+                tuple(labels[j] for j in keep) if labels is not None else None, tuple(units))
+
+
+def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bool) -> SweepSpec | None:
+    table = _parameter_table(cfg, errors)
+    errors.raise_if_any()
+    base = _section_values(cfg.parameters, table, "parameters", errors)
+    given = {f"{section}.{key}" for section, entries in cfg.parameters.items() for key in entries}
+    for p, ps in table.items():
+        if p in given:
+            continue
+        if ps.default is REQUIRED:
+            errors.add(f"parameters.{p}", f"required parameter missing ({ps.description} [{ps.unit}])")
+        elif ps.default is not None:
+            base[p] = ps.default
+    models = []
+    for name, m in cfg.models.items():
+        over = _section_values(m.parameters, table, f"models.{name}.parameters", errors)
+        models.append(ModelSpec(name, m.builder, over))
+    axes = []
+    seen_paths: dict[str, str] = {}
+    names = set()
+    for i, a in enumerate(cfg.axes):
+        if a.name in names:
+            errors.add(f"axes[{i}].name", f"a name not used by another axis (got {a.name!r})")
+            continue
+        names.add(a.name)
+        ax = _axis(i, a, table, errors, smoke)
+        if ax is None:
+            continue
+        for p in ax.paths:
+            if p in seen_paths:
+                errors.add(f"axes[{i}]", f"{p} is already swept by axis {seen_paths[p]!r}")
+            seen_paths[p] = ax.name
+        axes.append(ax)
+    # Swept parameters count as given (a required parameter may be given by an axis only).
+    errors.lines = [ln for ln in errors.lines if not any(
+        ln.endswith(f"parameters.{p}: required parameter missing ({table[p].description} [{table[p].unit}])")
+        for p in seen_paths)]
+    time = cfg.time
+    periods = cfg.smoke.periods if smoke and cfg.smoke.periods else time.periods
+    ppp = cfg.smoke.points_per_period if smoke and cfg.smoke.points_per_period else time.points_per_period
+    if 2 * time.metric_periods > periods:
+        errors.add("time.metric_periods", f"at most periods/2 = {periods // 2} (the periodicity measure "
+                                          f"compares the last {time.metric_periods} periods with the "
+                                          f"{time.metric_periods} before; got {time.metric_periods})")
+    dt0 = None
+    if cfg.solver.dt0 is not None:
+        try:
+            dt0 = to_si(cfg.solver.dt0, "s")
+            if dt0 <= 0:
+                errors.add("solver.dt0", f"expected > 0 s (got {cfg.solver.dt0!r})")
+        except QuantityError as err:
+            errors.add("solver.dt0", str(err))
+    model_names_ = [m.name for m in models]
+    metrics = []
+    for name, mc in cfg.metrics.items():
+        key = f"metrics.{name}"
+        try:
+            kind = get_metric(mc.kind)
+        except KeyError:
+            errors.add(f"{key}.kind", f"unknown metric kind {mc.kind!r}; expected one of: "
+                                      f"{', '.join(metric_names())}")
+            continue
+        try:
+            opts = kind.options.model_validate(mc.model_extra or {})
+        except pydantic.ValidationError as err:
+            for e in err.errors():
+                loc = ".".join(str(x) for x in e["loc"])
+                if e["type"] == "extra_forbidden":
+                    errors.add(f"{key}.{loc}", "unknown key; expected one of: kind, "
+                                               + ", ".join(sorted(kind.options.model_fields)))
+                elif e["type"] == "missing":
+                    errors.add(f"{key}.{loc}", "required key missing")
+                else:
+                    errors.add(f"{key}.{loc}", f"{e['msg']} (got {e['input']!r})")
+            continue
+        for model, output in kind.needs(opts):
+            if model not in model_names_:
+                errors.add(key, f"model {model!r} is not one of the configured models "
+                                f"({', '.join(model_names_)})")
+        metrics.append(MetricSpec(name, mc.kind, opts))
+    sens = []
+    for i, s in enumerate(cfg.sensitivities):
+        if s.metric not in cfg.metrics:
+            errors.add(f"sensitivities[{i}].metric", f"one of the metrics ({', '.join(cfg.metrics)}) "
+                                                     f"(got {s.metric!r})")
+        for j, p in enumerate(s.parameters):
+            ps = table.get(p)
+            if ps is None or ps.kind != "float":
+                errors.add(f"sensitivities[{i}].parameters[{j}]",
+                           f"a continuous parameter path (got {p!r})")
+            elif p not in base and p not in seen_paths:
+                errors.add(f"sensitivities[{i}].parameters[{j}]", f"{p} is not set in this configuration")
+        sens.append(SensitivitySpec(s.metric, tuple(s.parameters)))
+    for i, h in enumerate(cfg.summary.headline):
+        if h not in cfg.metrics:
+            errors.add(f"summary.headline[{i}]", f"one of the metrics ({', '.join(cfg.metrics)}) (got {h!r})")
+    errors.raise_if_any()
+    spec = SweepSpec(
+        name=cfg.name or path.stem, parameters=base, models=tuple(models), axes=tuple(axes),
+        solver=SolverSpec(cfg.solver.name, cfg.solver.rtol, cfg.solver.atol, cfg.solver.max_steps, dt0),
+        time=TimeGrid(periods, ppp, time.metric_periods), metrics=tuple(metrics),
+        traces=tuple(cfg.outputs.traces), sensitivities=tuple(sens),
+        headline=tuple(cfg.summary.headline), source=text)
+    try:
+        from ...workflows.sweep.engine import validate
+        from ...workflows.sweep.grid import expand
+
+        validate(spec, expand(spec))
+        _check_outputs(spec, cfg, errors)
+    except SweepSpecError as err:
+        key = err.path
+        swept = key.removeprefix("parameters.")
+        if key.startswith("parameters.") and swept in seen_paths:
+            i = next(i for i, a in enumerate(cfg.axes) if a.name == seen_paths[swept])
+            key = f"axes[{i}]" + (f".sets.{swept}" if cfg.axes[i].sets is not None else ".values")
+        errors.add(key, err.expected)
+    return spec
+
+
+def _check_outputs(spec: SweepSpec, cfg: SweepConfig, errors: _Errors) -> None:
+    from ...workflows.sweep.scenario import _output_units
+
+    units = _output_units(spec)
+    for i, out in enumerate(spec.traces):
+        for m in spec.models:
+            if out not in units[m.name]:
+                errors.add(f"outputs.traces[{i}]", f"an output of every model; {m.name} has "
+                                                   f"{', '.join(sorted(units[m.name]))} (got {out!r})")
+    for ms in spec.metrics:
+        for model, out in get_metric(ms.kind).needs(ms.options):
+            if model in units and out not in units[model]:
+                errors.add(f"metrics.{ms.name}.output", f"an output of model {model}: "
+                                                        f"{', '.join(sorted(units[model]))} (got {out!r})")
+    errors.raise_if_any()
+    info = variable_info(spec)
+    axis_names = [a.name for a in spec.axes]
+    for i, a in enumerate(spec.axes):
+        if a.name in info or a.name == "phase":
+            errors.add(f"axes[{i}].name", f"a name that is not a result variable (got {a.name!r})")
+    for i, f in enumerate(cfg.outputs.figures):
+        key = f"outputs.figures[{i}]"
+        if f.kind == "metrics":
+            for j, m in enumerate(f.metrics):
+                if m not in info:
+                    errors.add(f"{key}.metrics[{j}]", f"a result variable (got {m!r})")
+            if f.x not in axis_names and f.x not in info:
+                errors.add(f"{key}.x", f"an axis name or result variable (got {f.x!r})")
+            if f.lines is not None and f.lines not in axis_names:
+                errors.add(f"{key}.lines", f"an axis name ({', '.join(axis_names)}) (got {f.lines!r})")
+        else:
+            if f.output not in spec.traces:
+                errors.add(f"{key}.output", f"one of outputs.traces ({', '.join(spec.traces)}) "
+                                            f"(got {f.output!r})")
+            for name in f.select:
+                if name not in axis_names:
+                    errors.add(f"{key}.select.{name}", f"an axis name ({', '.join(axis_names)})")
+
+
+def axis_value(spec: SweepSpec, axis_name: str, value):
+    """A selection value for an axis: a label, or a quantity in the axis unit."""
+    axis = next(a for a in spec.axes if a.name == axis_name)
+    if axis.labels is not None:
+        return str(value)
+    return to_si(value, axis.units[0])
+
+
+__all__ = ["ConfigError", "LoadedConfig", "load_config", "axis_value"]

@@ -1,0 +1,186 @@
+"""The structure of a sweep configuration file (pydantic models).
+
+Quantities are kept as given (numbers or unit strings) at this level; the
+loader converts them to SI with each parameter's declared unit.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import pydantic
+from pydantic import ConfigDict, Field, StrictBool, StrictFloat, StrictInt, StrictStr
+
+from ...kernel.solver import SOLVERS
+
+Quantity = StrictFloat | StrictInt | StrictStr
+Value = StrictBool | StrictFloat | StrictInt | StrictStr
+
+
+class Strict(pydantic.BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class SolverConfig(Strict):
+    """``[solver]``: all tolerances explicit."""
+
+    name: Literal[tuple(sorted(SOLVERS))]  # type: ignore[valid-type]
+    rtol: StrictFloat = Field(gt=0, lt=1)
+    atol: StrictFloat = Field(gt=0)
+    max_steps: StrictInt = Field(gt=0)
+    dt0: Quantity | None = None
+
+
+class TimeConfig(Strict):
+    """``[time]``: the grid in periods of the excitation."""
+
+    periods: StrictInt = Field(ge=2)
+    points_per_period: StrictInt = Field(ge=16)
+    metric_periods: StrictInt = Field(ge=1)
+
+
+class ModelConfig(Strict):
+    """``[models.NAME]``: a registered builder and optional parameter overrides."""
+
+    builder: StrictStr
+    parameters: dict[StrictStr, dict[StrictStr, Value]] = {}
+
+
+class RangeConfig(Strict):
+    """``linspace``/``logspace`` of an axis: endpoint values (with units) and count."""
+
+    start: Quantity
+    stop: Quantity
+    num: StrictInt = Field(ge=1)
+
+
+class AxisConfig(Strict):
+    """``[[axes]]``: one sweep dimension (see the loader for the rules)."""
+
+    name: StrictStr = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")
+    path: StrictStr | None = None
+    values: list[Quantity] | None = None
+    linspace: RangeConfig | None = None
+    logspace: RangeConfig | None = None
+    sets: dict[StrictStr, list[Quantity]] | None = None
+    labels: list[StrictStr] | None = None
+
+
+class MetricConfig(pydantic.BaseModel):
+    """``[metrics.NAME]``: ``kind`` plus that kind's options."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    kind: StrictStr
+
+
+class SensitivityConfig(Strict):
+    """``[[sensitivities]]``: ∂metric/∂parameter for each listed parameter path."""
+
+    metric: StrictStr
+    parameters: list[StrictStr] = Field(min_length=1)
+
+
+class MetricsFigureConfig(Strict):
+    """A figure of metrics against an axis or derived variable, one line per
+    entry of another axis."""
+
+    kind: Literal["metrics"]
+    file: StrictStr = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    metrics: list[StrictStr] = Field(min_length=1)
+    x: StrictStr
+    lines: StrictStr | None = None
+    logy: StrictBool = False
+    title: StrictStr | None = None
+
+
+class TraceFigureConfig(Strict):
+    """A figure of a stored trace (``outputs.traces``) of every model over the
+    last period, for the scenario nearest to ``select`` (axis name → value)."""
+
+    kind: Literal["trace"]
+    file: StrictStr = Field(pattern=r"^[A-Za-z0-9_.-]+$")
+    output: StrictStr
+    select: dict[StrictStr, Quantity] = {}
+    title: StrictStr | None = None
+
+
+FigureConfig = Annotated[MetricsFigureConfig | TraceFigureConfig, Field(discriminator="kind")]
+
+
+class OutputsConfig(Strict):
+    """``[outputs]``: stored traces and figures."""
+
+    traces: list[StrictStr] = []
+    figures: list[FigureConfig] = []
+
+
+class SummaryConfig(Strict):
+    """``[summary]``: metrics summarised in summary.json."""
+
+    headline: list[StrictStr] = []
+    analyses: list[StrictStr] = []  # study analyses run after the sweep (hydrajax.faces.analyses)
+
+
+class SmokeConfig(Strict):
+    """``[smoke]``: overrides used by ``--smoke`` (axes are always cut to their
+    first and last entries)."""
+
+    periods: StrictInt | None = Field(default=None, ge=2)
+    points_per_period: StrictInt | None = Field(default=None, ge=16)
+
+
+class SweepConfig(Strict):
+    """A whole configuration file."""
+
+    name: StrictStr | None = None
+    description: StrictStr = ""
+    parameters: dict[StrictStr, dict[StrictStr, Value]]
+    models: dict[StrictStr, ModelConfig] = Field(min_length=1)
+    axes: list[AxisConfig] = []
+    solver: SolverConfig
+    time: TimeConfig
+    metrics: dict[StrictStr, MetricConfig] = {}
+    sensitivities: list[SensitivityConfig] = []
+    outputs: OutputsConfig = OutputsConfig()
+    summary: SummaryConfig = SummaryConfig()
+    smoke: SmokeConfig = SmokeConfig()
+
+
+def format_loc(loc: tuple) -> tuple[str, type[pydantic.BaseModel] | None]:
+    """``("axes", 0, "name")`` -> ``"axes[0].name"``, and the model class that
+    holds the last key (to list the allowed keys); discriminator tags are dropped."""
+    import typing
+
+    text = ""
+    cls = SweepConfig
+    holder = None
+    pending = None  # annotation awaiting a key/index/tag
+    for part in loc:
+        if pending is not None:
+            origin = typing.get_origin(pending)
+            args = [a for a in typing.get_args(pending) if a is not type(None)]
+            if origin is Annotated:
+                pending = args[0]
+                origin = typing.get_origin(pending)
+                args = [a for a in typing.get_args(pending) if a is not type(None)]
+            if origin in (list, dict):
+                text += f"[{part}]" if isinstance(part, int) else f".{part}"
+                pending = args[-1]
+                continue
+            members = [a for a in args if isinstance(a, type) and issubclass(a, pydantic.BaseModel)]
+            if len(members) > 1:  # tagged union: this part is the tag
+                tagged = [m for m in members if part in typing.get_args(m.model_fields["kind"].annotation)]
+                cls = tagged[0] if tagged else None
+                pending = None
+                continue
+            cls = members[0] if members else (pending if isinstance(pending, type)
+                                              and issubclass(pending, pydantic.BaseModel) else None)
+            pending = None
+        holder = cls
+        text += f".{part}" if text else str(part)
+        if cls is None or not isinstance(part, str) or part not in cls.model_fields:
+            cls = None
+            continue
+        pending = cls.model_fields[part].annotation
+        cls = None
+    return text, holder

@@ -1,0 +1,46 @@
+"""Physical quantities in configuration files: SI numbers or strings with units."""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import pint
+
+
+@functools.lru_cache(maxsize=1)
+def registry() -> pint.UnitRegistry:
+    return pint.UnitRegistry()
+
+
+class QuantityError(ValueError):
+    """A value could not be read as a quantity in the expected unit."""
+
+
+def to_si(value, unit: str) -> float:
+    """``value`` (a number, taken as SI, or a string such as ``"137.9 bar"``) in ``unit``.
+
+    Raises :class:`QuantityError` with what was expected."""
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise QuantityError(f"expected a number in {unit} or a string with units "
+                            f"(got {value!r})")
+    if isinstance(value, int | float):
+        x = float(value)
+    else:
+        ureg = registry()
+        try:
+            q = ureg.Quantity(value)
+        except Exception:  # pint raises several unrelated types for bad strings
+            raise QuantityError(f"expected a number in {unit} or a string with units "
+                                f"(could not read {value!r})") from None
+        target = ureg.Unit(unit if unit != "1" else "dimensionless")
+        if q.dimensionless and not isinstance(q.magnitude, int | float):
+            raise QuantityError(f"could not read {value!r} as a quantity")
+        try:
+            x = float(q.to(target).magnitude)
+        except pint.DimensionalityError:
+            raise QuantityError(f"expected a quantity convertible to {unit} "
+                                f"(got {value!r}, of dimension {q.dimensionality})") from None
+    if not math.isfinite(x):
+        raise QuantityError(f"expected a finite number (got {value!r})")
+    return x

@@ -1,0 +1,111 @@
+"""Figures of sweep results (matplotlib, Agg backend; PNG and PDF)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _label(ds, name: str) -> str:
+    var = ds[name]
+    unit = var.attrs.get("units", "")
+    return f"{name} [{unit}]" if unit else name
+
+
+def _selected(ds, select: dict):
+    """The dataset at the entry nearest to ``select`` on each axis (label or SI value)."""
+    sub = ds
+    for dim, value in select.items():
+        if sub[dim].dtype.kind == "U":
+            sub = sub.sel({dim: value})
+        else:
+            sub = sub.sel({dim: value}, method="nearest")
+    return sub
+
+
+def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
+    """Metrics against ``x``, one line per entry of ``lines`` (and per metric)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    styles = ["-o", "--s", ":^", "-.v"]
+    entries = [None] if fig_cfg.lines is None else list(ds[fig_cfg.lines].values)
+    for mi, metric in enumerate(fig_cfg.metrics):
+        for entry in entries:
+            sub = ds if entry is None else ds.sel({fig_cfg.lines: entry})
+            x = np.asarray(sub[fig_cfg.x].values, float).ravel()
+            y = np.asarray(sub[metric].values, float).ravel()
+            order = np.argsort(x)
+            label = metric if entry is None else f"{metric}, {entry}"
+            ax.plot(x[order], y[order], styles[mi % len(styles)], label=label)
+    ax.set_xlabel(_label(ds, fig_cfg.x))
+    units = {ds[m].attrs.get("units", "") for m in fig_cfg.metrics}
+    ax.set_ylabel(", ".join(fig_cfg.metrics) + (f" [{units.pop()}]" if len(units) == 1 else ""))
+    if fig_cfg.logy:
+        ax.set_yscale("log")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title(fig_cfg.title or ", ".join(fig_cfg.metrics), fontsize=9)
+    return _save(fig, plt, out_dir, fig_cfg.file)
+
+
+def trace_figure(ds, fig_cfg, out_dir: Path, select: dict, models: list[str]) -> list[Path]:
+    """The stored last-period trace of every model for the selected scenario."""
+    plt = _pyplot()
+    sub = _selected(ds, select)
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for m in models:
+        name = f"{fig_cfg.output}_{m}"
+        ax.plot(sub["phase"].values, sub[name].values, label=m)
+    unit = ds[f"{fig_cfg.output}_{models[0]}"].attrs.get("units", "")
+    ax.set_xlabel("t/T over the last period [1]")
+    ax.set_ylabel(f"{fig_cfg.output} [{unit}]")
+    chosen = ", ".join(f"{d} = {_fmt(sub[d].values, sub[d].attrs.get('units', ''))}" for d in select)
+    ax.set_title((fig_cfg.title or fig_cfg.output) + (f"\n(scenario: {chosen})" if chosen else ""),
+                 fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    return _save(fig, plt, out_dir, fig_cfg.file)
+
+
+def _fmt(value, unit) -> str:
+    value = np.asarray(value)
+    if value.dtype.kind == "U":
+        return str(value)
+    return f"{float(value):.4g} {unit}".strip()
+
+
+def _save(fig, plt, out_dir: Path, stem: str) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    fig.tight_layout()
+    for ext in ("png", "pdf"):
+        path = out_dir / f"{stem}.{ext}"
+        fig.savefig(path, dpi=150)
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
+    """All figures a configuration asks for, written to ``out_dir``."""
+    from .config import axis_value
+
+    spec = loaded.spec
+    paths = []
+    for fig_cfg in loaded.config.outputs.figures:
+        if fig_cfg.kind == "metrics":
+            paths += metrics_figure(ds, fig_cfg, out_dir)
+        else:
+            select = {k: axis_value(spec, k, v) for k, v in fig_cfg.select.items()}
+            paths += trace_figure(ds, fig_cfg, out_dir, select, [m.name for m in spec.models])
+    return paths

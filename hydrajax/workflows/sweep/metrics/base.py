@@ -1,0 +1,66 @@
+"""Per-scenario metrics: scalar functions of saved output signals.
+
+A metric kind is registered under a name with :func:`register_metric`. It
+declares its options as a pydantic model (validated at configuration time,
+unknown keys rejected), the signals it needs as ``(model, output)`` pairs, and
+computes a scalar from those signals restricted to a window of whole periods
+(uniformly sampled, endpoint excluded, so a plain mean is the time average).
+A new kind is one new module.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Mapping
+
+import pydantic
+
+
+class MetricOptions(pydantic.BaseModel):
+    """Base of metric option models: unknown keys are errors."""
+
+    model_config = pydantic.ConfigDict(extra="forbid", frozen=True)
+
+
+class AbstractMetric(abc.ABC):
+    """One kind of metric."""
+
+    #: pydantic model of this kind's options.
+    options: type[MetricOptions]
+    #: unit of the metric value, given the options (``"1"`` for ratios).
+    unit: Callable[[MetricOptions, Mapping[str, dict]], str]
+
+    @abc.abstractmethod
+    def needs(self, opts: MetricOptions) -> list[tuple[str, str]]:
+        """The ``(model, output)`` signals this metric reads."""
+
+    @abc.abstractmethod
+    def __call__(self, opts: MetricOptions, signals: Mapping[tuple[str, str], object]):
+        """The metric from window signals (each an array of shape (n_window,))."""
+
+    def describe(self, opts: MetricOptions) -> str:
+        return type(self).__name__
+
+
+_METRICS: dict[str, AbstractMetric] = {}
+
+
+def register_metric(name: str):
+    def deco(cls):
+        if name in _METRICS:
+            raise ValueError(f"metric kind {name!r} is already registered")
+        _METRICS[name] = cls()
+        return cls
+
+    return deco
+
+
+def get_metric(name: str) -> AbstractMetric:
+    try:
+        return _METRICS[name]
+    except KeyError:
+        raise KeyError(f"unknown metric kind {name!r}; expected one of {sorted(_METRICS)}") from None
+
+
+def metric_names() -> list[str]:
+    return sorted(_METRICS)

@@ -1,0 +1,124 @@
+"""Run a sweep's chunks as Ray tasks (optional extra: ``pip install hydrajax[ray]``).
+
+Each chunk is one task; each task runs in an ordinary single-host JAX process
+(a Ray worker), compiles the chunk function once per worker process, computes
+its chunk and writes it to the chunked work store — the store in the output
+folder is the meeting point, so the folder must be on a file system that every
+node sees. A task whose worker dies is retried by Ray (``max_retries``); a
+retried chunk recomputes the same inputs with the same compiled code and
+rewrites the same Zarr chunk, so the final results do not depend on failures.
+Chunks already finished (by any earlier run, local or on Ray) are skipped.
+
+Multi-machine use::
+
+    ray start --head                       # on the head node
+    ray start --address=HEAD:6379          # on every other node
+    hydrajax run sweeps/NAME.toml --ray auto --out /shared/results/NAME
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .engine import (
+    CompiledSweep,
+    SweepOutcome,
+    SweepPlan,
+    assemble,
+    chunk_inputs,
+    compile_plan,
+    make_summary,
+    plan_sweep,
+    versions,
+)
+from .scenario import make_scenario_function, varying_paths
+from .store import WorkStore, write_results
+
+_COMPILED: dict = {}  # per worker process: (digest, chunk size) -> CompiledSweep
+
+
+def _run_chunk(spec, chunk_size: int, out_dir: str, meta: dict, k: int, kill_once: str | None):
+    """Task body: compute chunk ``k`` of the plan and store it. Returns
+    ``(k, compile_seconds, run_seconds, pid)``."""
+    if kill_once is not None and k == 0:
+        try:
+            os.remove(kill_once)
+        except FileNotFoundError:
+            pass
+        else:  # fault injection: this worker dies mid-task, as a lost node would
+            os.kill(os.getpid(), signal.SIGKILL)
+    plan = plan_sweep(spec, chunk_size=chunk_size, devices=1)
+    key = (meta["digest"], chunk_size)
+    compile_seconds = 0.0
+    if key not in _COMPILED:
+        _COMPILED[key] = compile_plan(plan)
+        compile_seconds = _COMPILED[key].compile_seconds
+    start = time.perf_counter()
+    out = jax.block_until_ready(_COMPILED[key].call(chunk_inputs(plan, k)))
+    WorkStore(Path(out_dir), meta).write_chunk(k, {n: np.asarray(v) for n, v in out.items()})
+    return k, compile_seconds, time.perf_counter() - start, os.getpid()
+
+
+def _out_info(plan: SweepPlan) -> dict:
+    fn = jax.vmap(make_scenario_function(plan.spec))
+    example = {p: jax.ShapeDtypeStruct((plan.chunk_size,), jnp.float64) for p in varying_paths(plan.spec)}
+    return dict(jax.eval_shape(fn, example))
+
+
+def run_sweep_ray(plan: SweepPlan, out_dir: str | Path, *, max_retries: int = 3,
+                  on_chunk=None, kill_once: str | Path | None = None) -> SweepOutcome:
+    """Run ``plan`` with one Ray task per unfinished chunk (Ray must be initialised,
+    ``ray.init(...)``). Same store layout and results as :func:`run_sweep`.
+
+    ``kill_once``: fault injection — if this file exists, the worker that first
+    runs chunk 0 deletes it and kills itself with SIGKILL (Ray then retries)."""
+    import ray
+
+    t_start = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    digest = plan.spec.digest(versions())
+    meta = {"digest": digest, "chunk_size": plan.chunk_size, "n_chunks": plan.n_chunks,
+            "n_scenarios": plan.n_scenarios, "order": plan.order.tolist()}
+    if WorkStore.finished(out_dir, meta):
+        store, resumed = WorkStore(out_dir, meta), True
+    else:
+        store, resumed = WorkStore.open(out_dir, meta, _out_info(plan))
+    done = store.done()
+    task = ray.remote(max_retries=max_retries, retry_exceptions=False)(_run_chunk)
+    spec_ref = ray.put(plan.spec)
+    pending = [task.remote(spec_ref, plan.chunk_size, str(out_dir), meta, k,
+                           None if kill_once is None else str(kill_once))
+               for k in range(plan.n_chunks) if k not in done]
+    run_start = time.perf_counter()
+    compile_seconds, finished = 0.0, len(done)
+    n = plan.n_scenarios
+    if on_chunk:
+        on_chunk(0, n, False)
+    computed = len(pending)
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        _, cs, _, _ = ray.get(ready[0])
+        compile_seconds += cs
+        finished += 1
+        if on_chunk:
+            on_chunk(min(finished * plan.chunk_size, n), n, False)
+    run_seconds = time.perf_counter() - run_start
+    dataset = assemble(plan, store.read_all(), digest)
+    summary = make_summary(plan, dataset, digest, CompiledSweep(None, None, compile_seconds, 0),
+                           run_seconds, time.perf_counter() - t_start, computed, resumed,
+                           sum(min(plan.chunk_size, n - k * plan.chunk_size)
+                               for k in range(plan.n_chunks) if k not in done))
+    summary["backend"] = "ray"
+    write_results(out_dir, dataset)
+    import json
+
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, ensure_ascii=False) + "\n")
+    return SweepOutcome(dataset, summary, out_dir)

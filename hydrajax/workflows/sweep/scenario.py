@@ -1,0 +1,196 @@
+"""The per-scenario function: parameters → simulations → metrics, traceable.
+
+``make_scenario_function(spec)`` returns ``fn(theta) -> dict`` where ``theta``
+maps each varying parameter path to a scalar and the result maps variable
+names to scalars or small arrays. It is what the engine vmaps, shards and
+compiles; it is also usable on its own (e.g. for finite differences).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import diffrax
+import jax
+import jax.numpy as jnp
+
+from ...kernel import SolverSettings, Status, simulate
+from .metrics import get_metric
+from .models import get_model
+from .spec import SweepSpec
+
+
+@dataclasses.dataclass(frozen=True)
+class VariableInfo:
+    """Unit, description and extra dimensions of one result variable."""
+
+    unit: str
+    description: str
+    dims: tuple[str, ...] = ()
+
+
+def sensitivity_paths(spec: SweepSpec) -> tuple[str, ...]:
+    paths = []
+    for s in spec.sensitivities:
+        for p in s.parameters:
+            if p not in paths:
+                paths.append(p)
+    return tuple(paths)
+
+
+def varying_paths(spec: SweepSpec) -> tuple[str, ...]:
+    """Paths passed per scenario: swept paths, then sensitivity paths."""
+    paths = [p for a in spec.axes for p in a.paths]
+    for p in sensitivity_paths(spec):
+        if p not in paths:
+            paths.append(p)
+    return tuple(paths)
+
+
+def sensitivity_names(metric: str, path: str) -> tuple[str, str]:
+    """(raw, normalised) variable names of d metric / d path."""
+    key = path.replace(".", "__")
+    return f"d_{metric}__d_{key}", f"dlog_{metric}__dlog_{key}"
+
+
+def variable_info(spec: SweepSpec) -> dict[str, VariableInfo]:
+    """Every variable the scenario function returns, with units."""
+    info = {}
+    for m in spec.models:
+        info[f"status_{m.name}"] = VariableInfo("1", f"kernel status of model {m.name} "
+                                                     "(0 = success; see flag_meanings)")
+        info[f"num_steps_{m.name}"] = VariableInfo("1", f"solver steps of model {m.name}")
+    first = get_model(spec.models[0].builder)
+    for name, (_, unit, desc) in first.derived(_model_params(spec, spec.models[0],
+                                                             _placeholder(spec))).items():
+        info[name] = VariableInfo(unit, desc)
+    units = _output_units(spec)
+    for ms in spec.metrics:
+        kind = get_metric(ms.kind)
+        info[ms.name] = VariableInfo(kind.unit(ms.options, units), kind.describe(ms.options))
+        info[f"periodicity_{ms.name}"] = VariableInfo(
+            "1", f"|{ms.name}(last {spec.time.metric_periods} periods) − {ms.name}(previous "
+                 f"{spec.time.metric_periods})| / |{ms.name}(last)|")
+    for out in spec.traces:
+        for m in spec.models:
+            info[f"{out}_{m.name}"] = VariableInfo(units[m.name].get(out, "1"),
+                                                   f"{out} of model {m.name} over the last period",
+                                                   ("phase",))
+    for s in spec.sensitivities:
+        munit = info[s.metric].unit
+        for p in s.parameters:
+            raw, norm = sensitivity_names(s.metric, p)
+            punit = _param_unit(spec, p)
+            info[raw] = VariableInfo(f"({munit})/({punit})", f"∂{s.metric}/∂{p} (forward-mode autodiff)")
+            info[norm] = VariableInfo("1", f"∂log {s.metric}/∂log {p}")
+    return info
+
+
+def _param_unit(spec, path):
+    for m in spec.models:
+        ps = get_model(m.builder).parameters.get(path)
+        if ps is not None:
+            return ps.unit
+    return "1"
+
+
+def _output_units(spec):
+    out = {}
+    for m in spec.models:
+        params = _model_params(spec, m, _placeholder(spec))
+        system_cls = type(get_model(m.builder).build(params))
+        out[m.name] = dict(getattr(system_cls, "output_units", {}))
+    return out
+
+
+def _model_params(spec, model, theta):
+    p = dict(spec.parameters)
+    p.update(model.overrides)
+    p.update(theta)
+    return p
+
+
+def _placeholder(spec):
+    p = {}
+    for a in spec.axes:
+        for path, vals in zip(a.paths, a.values):
+            p[path] = vals[0]
+    return p
+
+
+def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
+    """``fn(theta) -> dict[str, Array]`` for one scenario (see module doc).
+
+    ``trace_counter``, if given, is a one-element list incremented each time
+    the function is traced (to assert one compilation per sweep)."""
+    grid = spec.time
+    n = grid.n_points
+    ppp = grid.points_per_period
+    w = grid.metric_periods * ppp
+    sens_paths = sensitivity_paths(spec)
+    settings = SolverSettings(spec.solver.name, spec.solver.rtol, spec.solver.atol,
+                              spec.solver.max_steps, spec.solver.dt0)
+    adjoint = diffrax.ForwardMode() if sens_paths else None
+    needed = {}
+    for ms in spec.metrics:
+        for model, out in get_metric(ms.kind).needs(ms.options):
+            needed.setdefault(model, set()).add(out)
+    for out in spec.traces:
+        for m in spec.models:
+            needed.setdefault(m.name, set()).add(out)
+
+    def primal(theta):
+        result = {}
+        last, previous = {}, {}
+        ok = {}
+        for m in spec.models:
+            builder = get_model(m.builder)
+            p = _model_params(spec, m, theta)
+            system = builder.build(p)
+            f = builder.excitation_frequency(p)
+            ts = jnp.arange(n, dtype=float) / (ppp * f)
+            res = simulate(system, ts, settings, adjoint=adjoint)
+            result[f"status_{m.name}"] = res.status.astype(jnp.int8)
+            result[f"num_steps_{m.name}"] = res.num_steps.astype(jnp.int32)
+            ok[m.name] = res.status == Status.SUCCESS
+            for out in sorted(needed.get(m.name, ())):
+                y = res.outputs[out]
+                last[(m.name, out)] = y[n - 1 - w:n - 1]
+                previous[(m.name, out)] = y[n - 1 - 2 * w:n - 1 - w]
+                if out in spec.traces:
+                    result[f"{out}_{m.name}"] = jnp.where(ok[m.name], y[n - 1 - ppp:], jnp.nan)
+        first = get_model(spec.models[0].builder)
+        for name, (value, _, _) in first.derived(_model_params(spec, spec.models[0], theta)).items():
+            result[name] = jnp.asarray(value, float)
+        for ms in spec.metrics:
+            kind = get_metric(ms.kind)
+            good = jnp.all(jnp.stack([ok[mod] for mod, _ in kind.needs(ms.options)]))
+            value = kind(ms.options, last)
+            before = kind(ms.options, previous)
+            result[ms.name] = jnp.where(good, value, jnp.nan)
+            result[f"periodicity_{ms.name}"] = jnp.where(
+                good, jnp.abs(value - before) / jnp.abs(value), jnp.nan)
+        return result
+
+    def fn(theta):
+        if trace_counter is not None:
+            trace_counter[0] += 1
+        if not sens_paths:
+            return primal(theta)
+        wanted = {s.metric for s in spec.sensitivities}
+
+        def scalar_metrics(sv):
+            out = primal({**theta, **sv})
+            return {k: out[k] for k in wanted}, out
+
+        sv = {p: theta[p] for p in sens_paths}
+        jac, out = jax.jacfwd(scalar_metrics, has_aux=True)(sv)
+        for s in spec.sensitivities:
+            for p in s.parameters:
+                raw, norm = sensitivity_names(s.metric, p)
+                d = jac[s.metric][p]
+                out[raw] = d
+                out[norm] = d * theta[p] / out[s.metric]
+        return out
+
+    return fn

@@ -1,0 +1,161 @@
+"""Typed description of a sweep, in SI units: what the engine receives.
+
+Nothing here knows about files, TOML or unit strings; the configuration face
+(:mod:`hydrajax.faces.config`) builds a :class:`SweepSpec` from a file, and a
+Python user can build one directly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+
+from .metrics import MetricOptions
+
+
+class SweepSpecError(ValueError):
+    """A sweep description is inconsistent. ``path`` is the offending key path
+    (e.g. ``"axes[1].values"``), ``expected`` what was expected."""
+
+    def __init__(self, path: str, expected: str):
+        super().__init__(f"{path}: {expected}")
+        self.path = path
+        self.expected = expected
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelSpec:
+    """One model of the comparison.
+
+    Attributes:
+        name: label used in result variable names (``status_<name>``).
+        builder: registered builder name (:func:`~.models.get_model`).
+        overrides: parameter values [SI] for this model only, by path.
+    """
+
+    name: str
+    builder: str
+    overrides: dict = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class Axis:
+    """One sweep dimension.
+
+    A plain axis varies one parameter (``paths`` has one entry); a zipped axis
+    varies several together, one tuple of values per named set (e.g. Table 3.1).
+
+    Attributes:
+        name: dimension name in the results.
+        paths: parameter paths varied along this axis.
+        values: ``values[j][i]`` is the SI value of ``paths[j]`` at index i.
+        labels: optional names of the entries (required for zipped axes).
+        units: SI unit of each path (for coordinate attributes).
+    """
+
+    name: str
+    paths: tuple[str, ...]
+    values: tuple[tuple[float, ...], ...]
+    labels: tuple[str, ...] | None = None
+    units: tuple[str, ...] = ()
+
+    @property
+    def size(self) -> int:
+        return len(self.values[0])
+
+
+@dataclasses.dataclass(frozen=True)
+class TimeGrid:
+    """Time grid in periods of each scenario's excitation frequency f.
+
+    The solve runs over ``periods`` periods from rest and saves
+    ``points_per_period`` equally spaced points per period (plus t = 0).
+    Metrics use the last ``metric_periods`` periods; the same metric over the
+    ``metric_periods`` periods before those gives the periodicity measure
+    |m_last − m_previous| / |m_last| stored beside each metric.
+    """
+
+    periods: int
+    points_per_period: int
+    metric_periods: int
+
+    @property
+    def n_points(self) -> int:
+        return self.periods * self.points_per_period + 1
+
+
+@dataclasses.dataclass(frozen=True)
+class SolverSpec:
+    """Solver name and tolerances (see :class:`~hydrajax.kernel.SolverSettings`)."""
+
+    name: str
+    rtol: float
+    atol: float
+    max_steps: int
+    dt0: float | None = None
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricSpec:
+    name: str
+    kind: str
+    options: MetricOptions
+
+
+@dataclasses.dataclass(frozen=True)
+class SensitivitySpec:
+    """d metric / d parameter by forward-mode autodiff, for each path."""
+
+    metric: str
+    parameters: tuple[str, ...]
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepSpec:
+    """A complete sweep.
+
+    Attributes:
+        name: run name (the configuration's stem by default).
+        parameters: base parameter values [SI] by path, defaults filled in.
+        models: the models simulated for every scenario.
+        axes: the sweep dimensions, combined as a full product.
+        solver, time: how to integrate.
+        metrics: per-scenario metrics by name.
+        traces: outputs whose last period is stored for every scenario and model.
+        sensitivities: requested derivatives.
+        headline: metrics summarised in ``summary.json``.
+        source: the configuration text (stored with the results).
+    """
+
+    name: str
+    parameters: dict
+    models: tuple[ModelSpec, ...]
+    axes: tuple[Axis, ...]
+    solver: SolverSpec
+    time: TimeGrid
+    metrics: tuple[MetricSpec, ...]
+    traces: tuple[str, ...] = ()
+    sensitivities: tuple[SensitivitySpec, ...] = ()
+    headline: tuple[str, ...] = ()
+    source: str = ""
+
+    def canonical(self) -> dict:
+        """JSON-serialisable form of everything that determines the results."""
+        return {
+            "parameters": {k: self.parameters[k] for k in sorted(self.parameters)},
+            "models": [dataclasses.asdict(m) for m in self.models],
+            "axes": [dataclasses.asdict(a) for a in self.axes],
+            "solver": dataclasses.asdict(self.solver),
+            "time": dataclasses.asdict(self.time),
+            "metrics": [{"name": m.name, "kind": m.kind, "options": m.options.model_dump(mode="json")}
+                        for m in self.metrics],
+            "traces": list(self.traces),
+            "sensitivities": [dataclasses.asdict(s) for s in self.sensitivities],
+        }
+
+    def digest(self, versions: dict) -> str:
+        """SHA-256 of the canonical spec and the given package versions."""
+        blob = json.dumps({"spec": self.canonical(), "versions": versions}, sort_keys=True,
+                          default=float)
+        return hashlib.sha256(blob.encode()).hexdigest()
