@@ -1,0 +1,380 @@
+"""The Chapter 5 tracking problem: one parameter set shared by configs and tests.
+
+Section 5.5 of the thesis gives the load, the gains and the nominal bulk
+modulus; it does not give the valve or the cylinder. The set below is chosen
+so that both reference trajectories are feasible at β_nom with the spool inside
+±L and both chamber pressures inside (P_R, P_S) (the margins are measured by
+:func:`feasibility_margins`, recorded in ``docs/controller.md``):
+
+* cylinder: double-rod (A_1 = A_2 = 5.0e-4 m², ≈ 25 mm bore minus rod), stroke
+  S = 0.25 m (x_p ∈ ±0.125 m), V_i0 = A·S/2 + 2.5e-5 m³ of line volume
+  = 8.75e-5 m³ per chamber at mid-stroke, cross-port leakage
+  R_ip = 1.0e-12 m³/(s·Pa) (a hydrostatic, low-friction cylinder), no friction;
+* valve: critically centred, α = 1.0e-3 m²/(s·Pa^½) (C_d w √(2/ρ) with
+  C_d = 0.61, ρ = 850 kg/m³, w ≈ 34 mm), spool stroke L = 1.0 mm: ≈ 160 L/min
+  at 7 MPa per land;
+* supply: P_S = 21 MPa, P_R = 0.3 MPa.
+
+The plant starts on the reference: x_p(0) = x_d(0), ẋ_p(0) = ẋ_d(0) and the
+pressures such that F(0) = F_d(0) (so e = ė = y = 0 at t = 0), with
+P_1 + P_2 = P_S + P_R. Errors are then caused by the trajectory only, not by
+an initial mismatch.
+"""
+
+from __future__ import annotations
+
+import diffrax
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..components.actuators.cylinder import DoubleActingCylinder
+from ..components.controllers.feedback_linearising import FeedbackLinearisingController
+from ..components.controllers.nominal import NominalPlant
+from ..components.controllers.pid import PIDController
+from ..components.controllers.singular_perturbation import SingularPerturbationController
+from ..components.inputs.cubic_spline import CubicSplineSignal
+from ..components.inputs.derivatives import time_derivatives
+from ..components.inputs.sine import Sine
+from ..components.loads.mass_spring_damper import MassSpringDamper
+from ..components.supply import Supply
+from ..components.valves.proportional import UnifiedProportionalValve
+from ..components.valves.servo import LeakyServovalve
+from ..kernel.simulate import simulate
+from ..kernel.solver import SolverSettings
+from ..systems.integral_action import IntegralActionSystem
+from ..systems.valve_cylinder import ValveCylinderSystem
+from ..systems.varying_bulk_modulus import VaryingBulkModulusSystem
+from . import tracking
+
+# --- Section 5.5 of the thesis --------------------------------------------------
+MASS = 12.0  #: m [kg]
+DAMPING = 20.0  #: b [N·s/m]
+STIFFNESS = 50e3  #: k [N/m]
+NATURAL_FREQUENCY = 40 * np.pi  #: ω_n, error bandwidth [rad/s]
+DAMPING_RATIO = 0.71  #: ζ [-]
+FORCE_GAIN = 1.0e-6  #: K [m²/(N·s)]
+NOMINAL_BULK_MODULUS = 6.9e8  #: β_nom [Pa]
+
+# --- valve, cylinder and supply (not in the thesis; see the module docstring) ---
+AREA = 5.0e-4  #: A_1 = A_2 [m²]
+STROKE = 0.25  #: S [m]
+LINE_VOLUME = 2.5e-5  #: volume of each chamber's line and fittings [m³]
+VOLUME = AREA * STROKE / 2 + LINE_VOLUME  #: V_i0 at mid-stroke [m³]
+LEAKAGE = 1.0e-12  #: R_ip [m³/(s·Pa)]
+FLOW_COEFFICIENT = 1.0e-3  #: α [m²/(s·Pa^½)]
+SPOOL_STROKE = 1.0e-3  #: L [m]
+SUPPLY_PRESSURE = 21e6  #: P_S [Pa]
+RETURN_PRESSURE = 0.3e6  #: P_R [Pa]
+COMMAND_LIMIT = 2 * SPOOL_STROKE  #: largest |x_v| a controller commands [m]
+
+# --- reference trajectories ------------------------------------------------------
+SINE_AMPLITUDE = 0.05  #: [m] (Figure 5.3)
+SINE_FREQUENCY = 10.0  #: [Hz]
+#: Large-displacement trajectory (Figure 5.5): one period [s] of knots (t, x [m]):
+#: a steep ramp to +0.1 m, a hold, a steep ramp to −0.1 m, a hold, then a
+#: periodic motion of ±0.06 m at 5 Hz; periodic spline, repeated.
+SPLINE_KNOTS = (
+    (0.00, 0.05, 0.10, 0.15, 0.20, 0.30, 0.35, 0.40, 0.45, 0.50,
+     0.55, 0.60, 0.65, 0.70, 0.75, 0.80, 0.85, 0.90, 0.95, 1.00),
+    (0.0, 0.0, 0.05, 0.095, 0.10, 0.10, 0.05, -0.05, -0.095, -0.10,
+     -0.10, -0.04, 0.06, 0.0, -0.06, 0.0, 0.06, 0.0, -0.03, 0.0),
+)
+SPLINE_PERIOD = 1.0  #: [s]
+
+#: Integration settings used for the Chapter 5 runs (scaled-state tolerances).
+SETTINGS = SolverSettings("tsit5", rtol=1e-8, atol=1e-10, max_steps=200_000)
+
+
+def sine_reference() -> Sine:
+    """x_d = 0.05 sin(2π·10 t) [m]."""
+    return Sine(SINE_AMPLITUDE, SINE_FREQUENCY)
+
+
+def spline_reference() -> CubicSplineSignal:
+    """The periodic C² large-displacement trajectory of ``SPLINE_KNOTS`` [m]."""
+    return CubicSplineSignal.through(*SPLINE_KNOTS, boundary="periodic")
+
+
+def reference(name: str):
+    """``"sine"`` or ``"spline"``; returns (signal, period [s])."""
+    if name == "sine":
+        return sine_reference(), 1.0 / SINE_FREQUENCY
+    if name == "spline":
+        return spline_reference(), SPLINE_PERIOD
+    raise ValueError(f"reference(name={name!r}): expected 'sine' or 'spline'")
+
+
+def components(bulk_modulus=NOMINAL_BULK_MODULUS):
+    """(valve, cylinder, load, supply) of the Chapter 5 plant with β [Pa]."""
+    valve = UnifiedProportionalValve.symmetric(FLOW_COEFFICIENT, SPOOL_STROKE, 0.0)
+    cylinder = DoubleActingCylinder(jnp.array([AREA, AREA]), jnp.array([VOLUME, VOLUME]),
+                                    STROKE, bulk_modulus, LEAKAGE)
+    load = MassSpringDamper(MASS, DAMPING, STIFFNESS)
+    supply = Supply(SUPPLY_PRESSURE, RETURN_PRESSURE)
+    return valve, cylinder, load, supply
+
+
+def nominal_plant() -> NominalPlant:
+    """The controllers' model: the plant's parameters, β excluded."""
+    valve, cylinder, load, supply = components()
+    return NominalPlant.from_components(valve, cylinder, load, supply)
+
+
+def gains(natural_frequency=NATURAL_FREQUENCY, damping_ratio=DAMPING_RATIO):
+    """(k_p, k_v) = (ω_n², 2ζω_n), eq. (5.16)."""
+    return natural_frequency**2, 2 * damping_ratio * natural_frequency
+
+
+def singular_perturbation_controller(ref, position_gain=None, velocity_gain=None,
+                                     force_gain=FORCE_GAIN):
+    kp, kv = gains()
+    return SingularPerturbationController(
+        nominal_plant(), ref, kp if position_gain is None else position_gain,
+        kv if velocity_gain is None else velocity_gain, force_gain, COMMAND_LIMIT)
+
+
+def feedback_linearising_controller(ref):
+    """Same k_p, k_v; force-error rate λ = β_nom K (the SP loop's rate at β_nom)."""
+    kp, kv = gains()
+    return FeedbackLinearisingController(nominal_plant(), ref, kp, kv,
+                                         NOMINAL_BULK_MODULUS * FORCE_GAIN,
+                                         NOMINAL_BULK_MODULUS, COMMAND_LIMIT)
+
+
+def pid_gains(bulk_modulus=NOMINAL_BULK_MODULUS):
+    """(K_P, K_I, K_D, 1/G_v) of the PID baseline, tuned on the linearised plant at
+    mid-stroke and null at ``bulk_modulus`` (β_nom by default).
+
+    Linearised, ẋ_p ≈ G_v x_v filtered by the hydraulic resonance, G_v = K_q/A with
+    K_q = α √((P_S − P_R)/2), ω_h = 2A √(β/(m V_t)) and ζ_h = (R_ip/A) √(β m/V_t) (3.9,
+    K_c = 0 for a critically centred valve at null). The position loop
+    K_P G_v /(s (s²/ω_h² + 2ζ_h s/ω_h + 1)) has its phase crossover at ω_h with gain
+    K_P G_v/(2ζ_h ω_h); a 6 dB gain margin gives K_P = ζ_h ω_h/G_v and the crossover
+    ω_c = K_P G_v. K_I = K_P ω_c/10 (integral corner a decade below crossover);
+    K_D = 0, since derivative action raises the loop gain at the lightly damped
+    resonance; the velocity feed-forward 1/G_v carries the tracking."""
+    v_t = 2 * VOLUME
+    kq = FLOW_COEFFICIENT * np.sqrt((SUPPLY_PRESSURE - RETURN_PRESSURE) / 2)
+    gv = kq / AREA
+    wh = 2 * AREA * np.sqrt(bulk_modulus / (MASS * v_t))
+    zh = LEAKAGE / AREA * np.sqrt(bulk_modulus * MASS / v_t)
+    kp = zh * wh / gv
+    wc = kp * gv
+    return kp, kp * wc / 10, 0.0, 1.0 / gv
+
+
+def pid_controller(ref):
+    """The PID baseline (:func:`pid_gains` at β_nom) on reference ``ref``."""
+    kp, ki, kd, ff = pid_gains()
+    return PIDController(ref, kp, ki, kd, ff, COMMAND_LIMIT)
+
+
+def initial_state(ref, supply=None, areas=(AREA, AREA)):
+    """(x_p, ẋ_p, (P_1, P_2)) on the reference at t = 0: F(0) = F_d(0)."""
+    with jax.ensure_compile_time_eval():  # the reference is data, even under jit
+        xd, vd, ad = (float(v) for v in time_derivatives(ref, 0.0, 2))
+    force = MASS * ad + DAMPING * vd + STIFFNESS * xd
+    ps, pr = SUPPLY_PRESSURE, RETURN_PRESSURE
+    a1, a2 = areas
+    # A_1 P_1 − A_2 P_2 = F, P_1 + P_2 = P_S + P_R
+    p2 = (a1 * (ps + pr) - force) / (a1 + a2)
+    p1 = ps + pr - p2
+    return xd, vd, (p1, p2)
+
+
+def system(ref, bulk_modulus=NOMINAL_BULK_MODULUS, controller=None, start="on_reference",
+           valve=None):
+    """The closed loop on ``ref`` with plant bulk modulus β [Pa] (default: SP controller).
+
+    ``start="on_reference"`` (default) starts on the reference (:func:`initial_state`);
+    ``"at_rest"`` starts at x_p = x_d(0), ẋ_p = 0 with both pressures at
+    (P_S + P_R)/2, so that the error has an initial transient ė(0) = −ẋ_d(0).
+    ``valve`` replaces the plant's valve (e.g. a leaking servovalve) while the
+    controller keeps its nominal, leak-free model. A PID controller's loop is
+    wrapped in :class:`~hydrajax.systems.integral_action.IntegralActionSystem`."""
+    plant_valve, cylinder, load, supply = components(bulk_modulus)
+    ctrl = singular_perturbation_controller(ref) if controller is None else controller
+    x0, v0, p0 = initial_state(ref)
+    if start == "at_rest":
+        mid = (SUPPLY_PRESSURE + RETURN_PRESSURE) / 2
+        v0, p0 = 0.0, (mid, mid)
+    elif start != "on_reference":
+        raise ValueError(f"system(start={start!r}): expected 'on_reference' or 'at_rest'")
+    plant = ValveCylinderSystem(plant_valve if valve is None else valve, cylinder, load, supply,
+                                ctrl, x0, v0, jnp.array(p0))
+    if isinstance(ctrl, PIDController):
+        return IntegralActionSystem(plant, ref)
+    return plant
+
+
+# --- the robustness study ---------------------------------------------------------
+
+#: Save grids of the study: (periods simulated, samples per period) per trajectory.
+GRIDS = {"sine": (20, 100), "spline": (6, 200)}
+#: Max-error bound of the robust range: 2 % of the sine amplitude [m].
+ERROR_BOUND = 0.02 * SINE_AMPLITUDE
+
+
+def controller_for(kind: str, ref):
+    """``"singular_perturbation"``, ``"feedback_linearising"`` or ``"pid"`` on ``ref``."""
+    if kind == "singular_perturbation":
+        return singular_perturbation_controller(ref)
+    if kind == "feedback_linearising":
+        return feedback_linearising_controller(ref)
+    if kind == "pid":
+        return pid_controller(ref)
+    raise ValueError(f"controller_for(kind={kind!r}): expected 'singular_perturbation', "
+                     "'feedback_linearising' or 'pid'")
+
+
+def runner(trajectory: str, controller: str = "singular_perturbation", settings=SETTINGS):
+    """Compiled β [Pa] -> tracking metrics for one trajectory and controller."""
+    ref, period = reference(trajectory)
+    n_periods, spp = GRIDS[trajectory]
+    return tracking.make_runner(system(ref, controller=controller_for(controller, ref)), ref,
+                                period, n_periods, spp, settings, SPOOL_STROKE)
+
+
+def drifting_bulk_modulus(duration, start=NOMINAL_BULK_MODULUS, end=0.2 * NOMINAL_BULK_MODULUS):
+    """β(t) [Pa] falling smoothly from ``start`` at t = 0 to ``end`` at ``duration`` [s]:
+    the clamped cubic through (0, start), (duration/2, mean), (duration, end) with
+    zero end slopes."""
+    return CubicSplineSignal.through([0.0, duration / 2, duration],
+                                     [start, (start + end) / 2, end], "clamped", (0.0, 0.0))
+
+
+def drifting_beta_run(trajectory: str = "sine", end_ratio=0.2, settings=SETTINGS):
+    """Closed loop (SP controller) while β drifts from β_nom to ``end_ratio``·β_nom over
+    the run (:class:`~hydrajax.systems.varying_bulk_modulus.VaryingBulkModulusSystem`).
+    Returns the tracking-metrics dict plus ``period_max_error`` (max |e| per period) [m]
+    and ``beta`` (β at the save times) [Pa]. The stability verdict is dropped: the
+    period-difference test assumes a time-invariant loop, and here the forced
+    error itself changes from period to period as β falls."""
+    ref, period = reference(trajectory)
+    n_periods, spp = GRIDS[trajectory]
+    beta = drifting_bulk_modulus(n_periods * period, NOMINAL_BULK_MODULUS,
+                                 end_ratio * NOMINAL_BULK_MODULUS)
+    sys = VaryingBulkModulusSystem(system(ref), beta)
+    out = tracking.tracking_metrics(sys, ref, period, n_periods, spp, settings, SPOOL_STROKE)
+    e = np.asarray(out["error"])
+    out = {k: np.asarray(v) for k, v in out.items() if k not in ("verdict", "growth_rate")}
+    out["period_max_error"] = np.abs(e[1:]).reshape(n_periods, spp).max(axis=1)
+    out["beta"] = np.asarray(jax.vmap(beta)(out["ts"]))
+    return out
+
+
+def robustness_study(n_points: int = 200, ratio_range=(0.05, 10.0),
+                     controllers=("singular_perturbation", "feedback_linearising", "pid"),
+                     trajectories=("sine", "spline"), bisection_rtol=1e-3, settings=SETTINGS):
+    """β sweeps, marginal stability and robust ranges of Section 5.5 (and past it).
+
+    Returns (summary dict of plain Python numbers, sweeps dict
+    {(controller, trajectory): arrays}). Summary keys: ``beta_marginal_ratio`` (bisection
+    on the sine verdict of the SP loop, to ``bisection_rtol``),
+    ``beta_marginal_ratio_analytic`` (Routh–Hurwitz), ``robust_range`` (SP, sine:
+    stable and max error < 1 mm), ``robust_range_by_controller``, ``max_error_nominal``,
+    ``ss_error_nominal`` [m] (SP, sine, β = β_nom), ``saturation`` (β/β_nom where the
+    spool reached ±L, per controller and trajectory)."""
+    ratios = np.geomspace(ratio_range[0], ratio_range[1], n_points)
+    sweeps = {}
+    summary = {"robust_range_by_controller": {}, "saturation": {}}
+    for ctrl in controllers:
+        for traj in trajectories:
+            run = runner(traj, ctrl, settings)
+            out = tracking.beta_sweep(run, ratios * NOMINAL_BULK_MODULUS)
+            out["ratio"] = ratios
+            sweeps[(ctrl, traj)] = out
+            rr = tracking.robust_range(ratios, out["verdict"], out["max_error"], ERROR_BOUND)
+            summary["robust_range_by_controller"].setdefault(ctrl, {})[traj] = rr
+            sat = ratios[out["saturation_fraction"] > 0]
+            summary["saturation"].setdefault(ctrl, {})[traj] = (
+                None if sat.size == 0 else
+                {"ratio_min": float(sat.min()), "ratio_max": float(sat.max()),
+                 "points": int(sat.size),
+                 "max_fraction": float(out["saturation_fraction"].max())})
+    kp, kv = gains()
+    _, beta_star = tracking.routh_hurwitz_boundary(MASS, DAMPING, STIFFNESS, kp, kv, FORCE_GAIN)
+    summary["beta_marginal_ratio_analytic"] = float(beta_star) / NOMINAL_BULK_MODULUS
+    if ("singular_perturbation", "sine") in sweeps:
+        sw = sweeps[("singular_perturbation", "sine")]
+        stable = sw["verdict"] == tracking.Verdict.STABLE
+        # the upper edge of the unstable region: last unstable grid point below the
+        # first run of stable points that continues to the top of the grid
+        top = np.where(~stable)[0]
+        if top.size and top[-1] + 1 < n_points:
+            run = runner("sine", "singular_perturbation", settings)
+            lo, hi = ratios[top[-1]], ratios[top[-1] + 1]
+            b, bracket, _ = tracking.bisect_marginal(run, lo * NOMINAL_BULK_MODULUS,
+                                                        hi * NOMINAL_BULK_MODULUS,
+                                                        bisection_rtol)
+            summary["beta_marginal_ratio"] = b / NOMINAL_BULK_MODULUS
+            summary["beta_marginal_bracket_ratio"] = [x / NOMINAL_BULK_MODULUS for x in bracket]
+        summary["robust_range"] = summary["robust_range_by_controller"][
+            "singular_perturbation"]["sine"]
+        nominal = runner("sine", "singular_perturbation", settings)(
+            jnp.asarray(NOMINAL_BULK_MODULUS))
+        summary["max_error_nominal"] = float(nominal["max_error"])
+        summary["ss_error_nominal"] = float(nominal["ss_error"])
+    return summary, sweeps
+
+
+def max_error_of_gains(gain_vector, trajectory: str = "sine", bulk_modulus=NOMINAL_BULK_MODULUS,
+                       n_periods: int = 4, samples_per_period: int = 50, settings=SETTINGS):
+    """Max tracking error [m] of the SP loop as a function of (k_p [1/s²], k_v [1/s],
+    K [m²/(N·s)]), differentiable in forward mode (``jax.jacfwd``): the solve uses
+    ``diffrax.ForwardMode``. The max is over the saved samples, so its derivative is
+    that of the sample where |e| peaks."""
+    ref, period = reference(trajectory)
+    kp, kv, kk = gain_vector[0], gain_vector[1], gain_vector[2]
+    ctrl = singular_perturbation_controller(ref, kp, kv, kk)
+    sys = system(ref, bulk_modulus, ctrl)
+    out = tracking.tracking_metrics(sys, ref, period, n_periods, samples_per_period, settings,
+                                    SPOOL_STROKE, adjoint=diffrax.ForwardMode())
+    return jnp.asarray(out["max_error"])
+
+
+def leakage_study(amplitude=1e-3, null_opening=5e-6, leakage_gain=2.0, n_periods: int = 20,
+                  samples_per_period: int = 100, settings=SETTINGS):
+    """Tracking near null with a leaking servovalve in the plant (thesis Ch. 4 model,
+    :class:`~hydrajax.components.valves.servo.LeakyServovalve`, K = α, x_0, k) while
+    the controller assumes the leak-free critically centred valve. Sine of
+    ``amplitude`` [m] at 10 Hz; returns {"leak_free": metrics, "leaking": metrics}
+    (max/steady errors [m], verdicts) at β_nom. Defaults: x_0 = 5 µm (null
+    leakage Q_S(0) = √2 α x_0 (P_S − P_R)^½ ≈ 3.2e-5 m³/s ≈ 1.9 L/min), k = 2."""
+    ref = Sine(amplitude, SINE_FREQUENCY)
+    period = 1.0 / SINE_FREQUENCY
+    leaky = LeakyServovalve.symmetric(FLOW_COEFFICIENT, null_opening, leakage_gain)
+    out = {}
+    for name, valve in (("leak_free", None), ("leaking", leaky)):
+        sys = system(ref, valve=valve)
+        m = tracking.tracking_metrics(sys, ref, period, n_periods, samples_per_period, settings,
+                                      SPOOL_STROKE)
+        out[name] = {k: np.asarray(v) for k, v in m.items()}
+    return out
+
+
+def feasibility_margins(trajectory: str, controller: str = "singular_perturbation",
+                        bulk_modulus=NOMINAL_BULK_MODULUS, settings=SETTINGS):
+    """How far a run stays from the plant's limits (one simulation).
+
+    Returns {"status", "spool_use" (max |x_v|/L), "pressure_min", "pressure_max" [Pa],
+    "pressure_margin" (min distance of P_1, P_2 to P_R or P_S) [Pa],
+    "stroke_use" (max |x_p|/(S/2)), "max_error" [m]}."""
+    ref, period = reference(trajectory)
+    n_periods, spp = GRIDS[trajectory]
+    ts = tracking.time_grid(period, n_periods, spp)
+    sys = system(ref, bulk_modulus, controller_for(controller, ref))
+    res = simulate(sys, ts, settings)
+    p = np.asarray(res.states[:, 2:4])
+    x = np.asarray(res.states[:, 0])
+    e = x - np.asarray(jax.vmap(ref)(ts))
+    return {
+        "status": int(res.status),
+        "spool_use": float(np.max(np.abs(np.asarray(res.outputs["x_v"]))) / SPOOL_STROKE),
+        "pressure_min": float(p.min()),
+        "pressure_max": float(p.max()),
+        "pressure_margin": float(min(p.min() - RETURN_PRESSURE, SUPPLY_PRESSURE - p.max())),
+        "stroke_use": float(np.max(np.abs(x)) / (STROKE / 2)),
+        "max_error": float(np.max(np.abs(e))),
+    }

@@ -1,0 +1,173 @@
+"""Chapter 5 controllers: exact cancellation identities and the absence of β."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hydrajax as hj
+from hydrajax import ParameterError
+from hydrajax.components.controllers.feedback_linearising import FeedbackLinearisingController
+from hydrajax.components.controllers.nominal import NominalPlant
+from hydrajax.components.controllers.singular_perturbation import (
+    SingularPerturbationController,
+)
+from hydrajax.components.inputs import time_derivatives
+from hydrajax.workflows import ch5
+
+REF = ch5.sine_reference()
+RNG = np.random.default_rng(5)
+
+
+def _measurements(n):
+    """Random states inside the stroke with pressures inside (P_R, P_S)."""
+    x = RNG.uniform(-0.1, 0.1, n)
+    v = RNG.uniform(-3, 3, n)
+    p = RNG.uniform(2e6, 19e6, (n, 2))
+    return np.column_stack([x, v, p])
+
+
+def _asymmetric_plant(beta):
+    """A single-rod cylinder (A_1 ≠ A_2, V_10 ≠ V_20) to exercise every index."""
+    valve = hj.UnifiedProportionalValve.symmetric(ch5.FLOW_COEFFICIENT, ch5.SPOOL_STROKE, 0.0)
+    cyl = hj.DoubleActingCylinder(jnp.array([8e-4, 5e-4]), jnp.array([1.3e-4, 9e-5]), 0.25,
+                                  beta, 2e-12)
+    return valve, cyl, ch5.components()[2], ch5.components()[3]
+
+
+@eqx.filter_jit
+def _force_rate_and_target(system, t, y):
+    """(Ḟ of the plant, −βK(F − h), x_v) at (t, y): Ḟ = A_1Ṗ_1 − A_2Ṗ_2."""
+    dy = system.vector_field(t, y)
+    ctrl = system.controller
+    a = system.cylinder.areas
+    fdot = a[0] * dy[2] - a[1] * dy[3]
+    h, _ = ctrl.desired_force(t, y)
+    target = -system.cylinder.bulk_modulus * ctrl.force_gain * (ctrl.nominal.force(y[2:4]) - h)
+    return fdot, target, system.spool_position(t, y)
+
+
+@pytest.mark.parametrize("asymmetric", [False, True])
+def test_law_cancels_the_force_equation_exactly(asymmetric):
+    """Inside the valve stroke the plant under (5.11) obeys εḞ = −K(F − h) (5.12b)
+    for any β, on both branches of g."""
+    for beta in (0.1 * ch5.NOMINAL_BULK_MODULUS, 3 * ch5.NOMINAL_BULK_MODULUS):
+        parts = _asymmetric_plant(beta) if asymmetric else ch5.components(beta)
+        nominal = NominalPlant.from_components(*parts)
+        ctrl = SingularPerturbationController(nominal, REF, *ch5.gains(), ch5.FORCE_GAIN,
+                                              ch5.COMMAND_LIMIT)
+        sys = hj.ValveCylinderSystem(*parts, ctrl)
+        signs = set()
+        for y in _measurements(40):
+            fdot, target, xv = (float(v) for v in _force_rate_and_target(sys, 0.0137, y))
+            if abs(xv) >= ch5.SPOOL_STROKE:
+                continue
+            signs.add(np.sign(xv))
+            assert fdot == pytest.approx(target, rel=1e-9, abs=1e-6 * abs(beta * 1e-6))
+        assert signs == {-1.0, 1.0}
+
+
+@eqx.filter_jit
+def _commands(system, ys):
+    return jax.vmap(lambda y: system.spool_position(0.021, y))(ys)
+
+
+def test_controller_contains_no_bulk_modulus():
+    """The same measurement gives the same command whatever β the plant (or the
+    components the nominal model was copied from) has."""
+    ys = _measurements(25)
+    outs = []
+    for ratio in (0.05, 1.0, 10.0):
+        sys = ch5.system(REF, ratio * ch5.NOMINAL_BULK_MODULUS)
+        nominal = NominalPlant.from_components(*ch5.components(ratio * ch5.NOMINAL_BULK_MODULUS))
+        assert eqx.tree_equal(nominal, sys.controller.nominal)
+        outs.append(np.asarray(_commands(sys, jnp.asarray(ys))))
+    assert np.all(outs[0] == outs[1]) and np.all(outs[1] == outs[2])
+    assert np.any(np.abs(outs[0]) > 1e-5)
+    leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(ch5.system(REF).controller)]
+    assert not any(np.any(np.isclose(leaf, ch5.NOMINAL_BULK_MODULUS)) for leaf in leaves)
+
+
+def test_branch_of_g_follows_the_numerator():
+    sys = ch5.system(REF)
+    ctrl = sys.controller
+    for y in _measurements(30):
+        x, v, p = y[0], y[1], y[2:4]
+        h, _ = ctrl.desired_force(0.0, y)
+        num = float(-ctrl.nominal.drift(x, v, p) - ctrl.force_gain * (ctrl.nominal.force(p) - h))
+        g_pos, g_neg = (float(g) for g in ctrl.nominal.input_gains(x, p))
+        xv = float(ctrl.spool_position(0.0, jnp.asarray(y)))
+        assert g_pos > 0 and g_neg > 0
+        expected = num / (g_pos if num >= 0 else g_neg)
+        assert xv == pytest.approx(np.clip(expected, -ch5.COMMAND_LIMIT, ch5.COMMAND_LIMIT),
+                                   rel=1e-12)
+
+
+def test_no_authority_saturates_in_the_direction_of_the_numerator():
+    ctrl = ch5.system(REF).controller
+    # P_1 = P_S and P_2 = P_R: g₊ = 0; a positive numerator cannot be met
+    y = jnp.array([0.0, 3.0, ch5.SUPPLY_PRESSURE, ch5.RETURN_PRESSURE])
+    assert float(ctrl.nominal.input_gains(0.0, y[2:4])[0]) == 0.0
+    assert float(ctrl.spool_position(0.0, y)) == ch5.COMMAND_LIMIT
+
+
+def test_feedback_linearising_law_inverts_with_nominal_beta():
+    """At β = β_nom the FL plant obeys Ḟ − ḣ = −λ(F − h), with ḣ evaluated on the
+    true acceleration; at another β it does not."""
+    ctrl = ch5.feedback_linearising_controller(REF)
+    kp, kv = ch5.gains()
+    m, b, k = ch5.MASS, ch5.DAMPING, ch5.STIFFNESS
+    for ratio, should_hold in ((1.0, True), (2.0, False)):
+        sys = ch5.system(REF, ratio * ch5.NOMINAL_BULK_MODULUS, ctrl)
+        for y in _measurements(10):
+            t = 0.031
+            dy = np.asarray(sys.vector_field(t, jnp.asarray(y)))
+            if abs(float(sys.spool_position(t, jnp.asarray(y)))) >= ch5.SPOOL_STROKE:
+                continue
+            xd, vd, ad, jd = (float(q) for q in time_derivatives(REF, t, 3))
+            e, de, dde = y[0] - xd, y[1] - vd, dy[1] - ad
+            force = ch5.AREA * (y[2] - y[3])
+            h = (b - m * kv) * de + (k - m * kp) * e + m * ad + b * vd + k * xd
+            dh = (b - m * kv) * dde + (k - m * kp) * de + m * jd + b * ad + k * vd
+            fdot = ch5.AREA * (dy[2] - dy[3])
+            lhs, rhs = fdot - dh, -ctrl.force_rate * (force - h)
+            close = abs(lhs - rhs) <= 1e-8 * (abs(fdot) + abs(dh))
+            assert close == should_hold
+
+
+def test_bad_gains_are_named():
+    nominal = ch5.nominal_plant()
+    with pytest.raises(ParameterError, match="SingularPerturbationController.*force_gain"):
+        SingularPerturbationController(nominal, REF, 1.0, 1.0, -1e-6, 1e-3)
+    with pytest.raises(ParameterError, match="FeedbackLinearisingController.*nominal_bulk"):
+        FeedbackLinearisingController(nominal, REF, 1.0, 1.0, 1.0, 0.0, 1e-3)
+    with pytest.raises(ParameterError, match="NominalPlant.*supply_pressure"):
+        NominalPlant(nominal.areas, nominal.volumes, 0.0, 1e-3, 1e5, 2e5, 1.0, 0.0, 0.0)
+
+
+def test_pid_loop_carries_the_error_integral():
+    from hydrajax.components.controllers.pid import PIDController
+    from hydrajax.systems.integral_action import IntegralActionSystem
+
+    sys = ch5.system(REF, controller=ch5.pid_controller(REF))
+    assert isinstance(sys, IntegralActionSystem) and isinstance(sys.plant.controller,
+                                                                PIDController)
+    kp, ki, kd, ff = ch5.pid_gains()
+    # the 6 dB gain-margin rule against the linear-model functions of hydrajax.systems
+    wh = float(hj.hydraulic_natural_frequency(ch5.AREA, ch5.NOMINAL_BULK_MODULUS, ch5.MASS,
+                                              2 * ch5.VOLUME))
+    zh = float(hj.hydraulic_damping_ratio(ch5.AREA, ch5.NOMINAL_BULK_MODULUS, ch5.MASS,
+                                          2 * ch5.VOLUME, ch5.LEAKAGE, 0.0))
+    assert kp / ff == pytest.approx(zh * wh, rel=1e-12)
+    t = 0.023
+    for y4 in _measurements(5):
+        y = jnp.concatenate([jnp.asarray(y4), jnp.array([1e-5])])
+        xd, vd = (float(v) for v in time_derivatives(REF, t, 1))
+        xv = np.clip(kp * (xd - y4[0]) + ki * 1e-5 + ff * vd, -ch5.COMMAND_LIMIT,
+                     ch5.COMMAND_LIMIT)
+        open_loop = hj.ValveCylinderSystem(*ch5.components(), hj.OpenLoop(hj.Constant(xv)))
+        dy = np.asarray(sys.vector_field(t, y))
+        np.testing.assert_allclose(dy[:4], np.asarray(open_loop.vector_field(t, jnp.asarray(y4))),
+                                   rtol=1e-12)
+        assert dy[4] == pytest.approx(xd - y4[0], rel=1e-12)
