@@ -11,7 +11,8 @@ import importlib
 import sys
 
 #: Modules that contribute commands, in the order they appear in ``--help``.
-COMMAND_MODULES = ("hydrajax.faces.run_cmd", "hydrajax.faces.fit_cmd")
+COMMAND_MODULES = ("hydrajax.faces.run_cmd", "hydrajax.faces.fit_cmd", "hydrajax.faces.chart_cmd",
+                   "hydrajax.faces.diagnose_cmd")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -107,6 +107,9 @@ class IncompressibleSystem(AbstractSystem):
         }
 
     def out_of_stroke(self, y):
+        """|x_p| > S/2; never true for a constant-volume cylinder (no end stops, eqs. 3.5–3.6)."""
+        if self.cylinder.constant_volume:
+            return jnp.zeros((), bool)
         return jnp.abs(y[0]) > self.cylinder.stroke / 2
 
     def pressure_out_of_range(self, y, margin):

@@ -1,0 +1,77 @@
+"""``hydrajax chart``: ask the a-priori accuracy chart up to which input frequency
+the simplified valve model (3.3) stays within an error bound.
+
+The chart is the result folder of ``hydrajax run sweeps/ch3_chart.toml``
+(e_∞ over ζ_h × ε/L × f/f_h, constant chamber volumes); the answer is
+interpolated in it (bilinear in ζ_h and ε/L, linear in log f/f_h). A query
+outside the chart's ζ_h or ε/L range is refused (exit 2) rather than
+extrapolated. Exit codes: 0 answered, 2 bad query or no chart.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+DEFAULT_CHART = Path("results") / "ch3_chart"
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "chart", help="a-priori accuracy of the simplified valve model from the stored chart",
+        description=__doc__.split("\n\n", 1)[1] if __doc__ else None)
+    p.add_argument("--zeta", type=float, required=True, help="ζ_h of eq. (3.9) [1]")
+    p.add_argument("--lap-ratio", type=float, required=True,
+                   help="ε/L, lap over spool stroke [1] (> 0 underlapped, < 0 overlapped)")
+    p.add_argument("--bound", type=float, default=0.10,
+                   help="allowed e_inf of Q_L [1] (default 0.10 = 10 %%)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--omega-h", type=float, default=None, help="ω_h of eq. (3.9) [rad/s]")
+    g.add_argument("--f-h", type=float, default=None, help="f_h = ω_h/2π [Hz]")
+    p.add_argument("--chart", type=Path, default=DEFAULT_CHART,
+                   help=f"chart result folder (default {DEFAULT_CHART}) or its results.zarr")
+    p.add_argument("--json", action="store_true", help="print the answer as JSON")
+    p.set_defaults(func=run)
+
+
+def load_chart(path: Path):
+    """The :class:`~hydrajax.workflows.accuracy.AccuracyChart` stored at ``path``."""
+    import xarray as xr
+
+    from ..workflows.accuracy import AccuracyChart
+
+    store = path if path.name.endswith(".zarr") else path / "results.zarr"
+    if not store.exists():
+        raise FileNotFoundError(f"{store}: no chart here; make it with "
+                                "`hydrajax run sweeps/ch3_chart.toml` (or pass --chart DIR)")
+    ds = xr.open_zarr(store).load()
+    missing = [k for k in ("e_inf_cv", "zeta", "lap_ratio", "f_over_fh") if k not in ds.variables]
+    if missing:
+        raise ValueError(f"{store}: not an accuracy chart (missing {', '.join(missing)}; expected "
+                         "the results of a sweep with axes zeta, lap_ratio, f_over_fh and metric e_inf_cv)")
+    return AccuracyChart.from_dataset(ds)
+
+
+def run(args) -> int:
+    from ..workflows.accuracy import ChartQueryError, query_chart
+
+    omega_h = args.omega_h if args.omega_h is not None else (
+        2 * math.pi * args.f_h if args.f_h is not None else None)
+    try:
+        chart = load_chart(args.chart)
+        answer = query_chart(chart, zeta=args.zeta, lap_ratio=args.lap_ratio, bound=args.bound,
+                             omega_h=omega_h)
+    except ChartQueryError as err:
+        print(f"error: query outside the chart or invalid: {err}", file=sys.stderr)
+        return 2
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                          for k, v in answer.items()}))
+    else:
+        print(f"zeta_h = {args.zeta:g}, eps/L = {args.lap_ratio:+g}: {answer['message']}")
+    return 0
