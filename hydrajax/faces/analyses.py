@@ -42,10 +42,79 @@ def _ch3_chart_figures(ds, out_dir: Path) -> list[Path]:
     return chart_contours(ds, out_dir)
 
 
+#: (dataset model name, controller name) of the Chapter 5 configs
+_CH5_MODELS = (("sp", "singular_perturbation"), ("fl", "feedback_linearising"), ("pid", "pid"))
+
+
+def _ch5_robustness_summary(ds) -> dict:
+    """Section 5.5 headline numbers of a Chapter 5 β sweep.
+
+    From the dataset: each controller's stability verdict per β (kernel status
+    and the growth rate of the error envelope, :func:`tracking.verdict`) and
+    robust range (stable and max error < 2 % of the sine amplitude). By extra
+    solves of the singular-perturbation loop at the configuration's trajectory:
+    the marginal β by bisection between the grid points that bracket it, and
+    the errors at β_nom exactly; the Routh–Hurwitz boundary in closed form.
+    The extra solves use the parameter set of :mod:`hydrajax.workflows.ch5`."""
+    import jax.numpy as jnp
+    import numpy as np
+
+    from ..workflows import ch5, tracking
+
+    spec = json.loads(ds.attrs["hydrajax_spec"])
+    trajectory = "spline" if spec["parameters"].get("reference.large_displacement") else "sine"
+    ratios = np.asarray(ds["beta_ratio"].values)
+    out = {"trajectory": trajectory, "robust_range_by_controller": {}}
+    verdicts = {}
+    for model, controller in _CH5_MODELS:
+        if f"max_error_{model}" not in ds:
+            continue
+        verdicts[model] = np.asarray(tracking.verdict(ds[f"status_{model}"].values,
+                                                      ds[f"growth_{model}"].values))
+        out["robust_range_by_controller"][controller] = tracking.robust_range(
+            ratios, verdicts[model], ds[f"max_error_{model}"].values, ch5.ERROR_BOUND)
+    kp0, kv0 = ch5.gains()
+    p = spec["parameters"]
+    kp = p.get("controller.position_gain", kp0)
+    kv = p.get("controller.velocity_gain", kv0)
+    force_gain = p.get("controller.force_gain", ch5.FORCE_GAIN)
+    _, beta_star = tracking.routh_hurwitz_boundary(ch5.MASS, ch5.DAMPING, ch5.STIFFNESS,
+                                                   kp, kv, force_gain)
+    out["beta_marginal_ratio_analytic"] = float(beta_star) / ch5.NOMINAL_BULK_MODULUS
+    if "sp" not in verdicts:
+        return out
+    if not np.allclose([kp, kv, force_gain], [kp0, kv0, ch5.FORCE_GAIN], rtol=1e-12):
+        out["note"] = ("controller gains differ from the Section 5.5 set: the bisection and "
+                       "the β_nom errors (extra solves at that set) are not computed")
+        out["robust_range"] = out["robust_range_by_controller"]["singular_perturbation"]
+        return out
+    out["robust_range"] = out["robust_range_by_controller"]["singular_perturbation"]
+    run = ch5.runner(trajectory, "singular_perturbation", ch5.SETTINGS)
+    nominal = run(jnp.asarray(ch5.NOMINAL_BULK_MODULUS))
+    out["max_error_nominal"] = float(nominal["max_error"])
+    out["ss_error_nominal"] = float(nominal["ss_error"])
+    stable = verdicts["sp"] == tracking.Verdict.STABLE
+    unstable = np.where(~stable)[0]
+    if unstable.size and unstable[-1] + 1 < ratios.size and stable[unstable[-1] + 1]:
+        lo, hi = ratios[unstable[-1]], ratios[unstable[-1] + 1]
+        b, bracket, _ = tracking.bisect_marginal(run, lo * ch5.NOMINAL_BULK_MODULUS,
+                                                 hi * ch5.NOMINAL_BULK_MODULUS, 1e-3)
+        out["beta_marginal_ratio"] = b / ch5.NOMINAL_BULK_MODULUS
+        out["beta_marginal_bracket_ratio"] = [x / ch5.NOMINAL_BULK_MODULUS for x in bracket]
+    else:
+        out["beta_marginal_ratio"] = None  # no unstable-to-stable crossing on the grid
+    return out
+
+
+def _no_figures(ds, out_dir: Path) -> list[Path]:
+    return []
+
+
 #: name -> (summary function, figures function)
 ANALYSES: dict[str, tuple[Callable, Callable]] = {
     "ch3_accuracy": (_ch3_accuracy_summary, _ch3_accuracy_figures),
     "ch3_chart": (_ch3_chart_summary, _ch3_chart_figures),
+    "ch5_robustness": (_ch5_robustness_summary, _no_figures),
 }
 
 
