@@ -5,43 +5,50 @@ import jax
 import jax.numpy as jnp
 
 
-def decreasing_root(g, lower, upper, xtol, max_iterations=100):
+def decreasing_root(g, lower, upper, xtol, guess=None, max_iterations=100):
     """p in [lower, upper] with g(p) = 0 for a strictly decreasing g.
 
-    Safeguarded Newton: a Newton step is taken when it stays inside the current
-    bracket, a bisection step otherwise. If g has no zero in the bracket the
-    nearer end is returned (g(lower) < 0 → lower, g(upper) > 0 → upper): for the
-    incompressible valve model this is the saturated load pressure
-    |P_L| = P_S − P_R. Converged when the bracket is shorter than ``xtol`` or g
-    is exactly 0; ``max_iterations`` bounds the loop.
+    Safeguarded Newton from ``guess`` (default: the bracket's midpoint): a Newton
+    step is taken when it stays inside the current bracket, a bisection step
+    otherwise. If g has no zero in the bracket the nearer end is returned
+    (g(lower) < 0 → lower, g(upper) > 0 → upper): for the incompressible valve
+    model this is the saturated load pressure |P_L| = P_S − P_R. Converged when
+    the last step or the bracket is shorter than ``xtol``, or g is exactly 0;
+    ``max_iterations`` bounds the loop. (Stopping on the bracket alone is not
+    enough: Newton converging from one side never moves the far end, and under
+    ``vmap`` every lane would wait for the slowest.)
 
     Derivatives with respect to values closed over by ``g`` follow from
     dp = −(∂g/∂θ)/(∂g/∂p) at the root.
     """
+    start = 0.5 * (lower + upper) if guess is None else jnp.clip(guess, lower, upper)
 
-    def solve(fn, guess):
+    def solve(fn, p0):
         g_lo, g_hi = fn(lower), fn(upper)
 
+        inside = (g_lo > 0) & (g_hi < 0)  # else the answer is an end: no iterations
+
         def cond(carry):
-            lo, hi, p, it = carry
-            return (hi - lo > xtol) & (it < max_iterations) & (fn(p) != 0)
+            lo, hi, p, step, it = carry
+            return (inside & (hi - lo > xtol) & (jnp.abs(step) > xtol)
+                    & (it < max_iterations) & (fn(p) != 0))
 
         def body(carry):
-            lo, hi, p, it = carry
+            lo, hi, p, _, it = carry
             gp, dg = jax.value_and_grad(fn)(p)
             lo = jnp.where(gp > 0, p, lo)
             hi = jnp.where(gp > 0, hi, p)
             newton = p - gp / jnp.where(dg < 0, dg, -1.0)
-            ok = (dg < 0) & (newton > lo) & (newton < hi) & jnp.isfinite(newton)
-            p = jnp.where(ok, newton, 0.5 * (lo + hi))
-            return lo, hi, p, it + 1
+            ok = (dg < 0) & (newton >= lo) & (newton <= hi) & jnp.isfinite(newton)
+            p_next = jnp.where(ok, newton, 0.5 * (lo + hi))
+            return lo, hi, p_next, p_next - p, it + 1
 
-        mid = jnp.clip(guess, lower, upper)
-        _, _, root, _ = jax.lax.while_loop(cond, body, (lower, upper, mid, 0))
+        init = (lower, upper, p0, jnp.asarray(jnp.inf, p0.dtype), 0)
+        _, _, root, _, _ = jax.lax.while_loop(cond, body, init)
         root = jnp.where(g_lo <= 0, lower, root)
         return jnp.where(g_hi >= 0, upper, root)
 
     def tangent_solve(fn, y):
         return y / fn(1.0)
 
-    return jax.lax.custom_root(g, 0.5 * (lower + upper), solve, tangent_solve)
+    return jax.lax.custom_root(g, jnp.asarray(start, float), solve, tangent_solve)

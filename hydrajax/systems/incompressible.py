@@ -11,6 +11,7 @@ from ..components.actuators.cylinder import DoubleActingCylinder
 from ..components.controllers.base import AbstractController
 from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.supply import Supply
+from ..components.saturation import saturation
 from ..components.valves.piecewise_linear import PiecewiseLinearValve
 from ._monotone_root import decreasing_root
 from .base import AbstractSystem
@@ -84,7 +85,39 @@ class IncompressibleSystem(AbstractSystem):
         def balance(p):
             return self.valve.load_flow(xv, p, self.supply) - self.area * v - leak * p
 
-        return decreasing_root(balance, -dp, dp, LOAD_PRESSURE_RTOL * dp)
+        guess = self._one_land_load_pressure(xv, v)
+        return decreasing_root(balance, -dp, dp, LOAD_PRESSURE_RTOL * dp, guess=guess)
+
+    def _one_land_load_pressure(self, xv, v):
+        """Closed-form P_L when at most one land is open (Newton's starting point).
+
+        Supply land only (u_2 = 0): α u_1 √((Δ − P)/2) = A v + R P; with
+        s = √((Δ − P)/2), 2R s² + α u_1 s − (A v + R Δ) = 0, so
+        s = 2c/(b + √(b² + 8Rc)), b = α u_1, c = A v + R Δ. Return land only
+        (u_1 = 0): with r = √((Δ + P)/2), 2R r² + α u_2 r − (R Δ − A v) = 0. No land
+        open: P = −A v / R. In the underlap region, where both lands are open, the
+        guess is the supply-land value and Newton finishes the job. Out-of-range
+        values are clipped by the root finder."""
+        valve, dp = self.valve, self.supply.pressure_difference
+        leak, av = self.cylinder.leakage_coefficient, self.area * v
+        u1 = saturation(xv, valve.lap_1, valve.spool_stroke)
+        u2 = saturation(-xv, valve.lap_2, valve.spool_stroke)
+
+        def positive_root(b, c):
+            # root of 2R z² + b z − c = 0 with z >= 0 (c <= 0 → no positive root: 0)
+            c = jnp.maximum(c, 0.0)
+            disc = jnp.sqrt(b * b + 8.0 * leak * c)
+            denominator = b + disc
+            safe = denominator > 0
+            return jnp.where(safe, 2.0 * c / jnp.where(safe, denominator, 1.0), 0.0)
+
+        s = positive_root(valve.flow_coefficient * u1, av + leak * dp)
+        r = positive_root(valve.flow_coefficient * u2, leak * dp - av)
+        supply_only = dp - 2.0 * s * s
+        return_only = 2.0 * r * r - dp
+        leak_safe = jnp.where(leak > 0, leak, 1.0)
+        closed = jnp.where(leak > 0, -av / leak_safe, -jnp.sign(av) * dp)
+        return jnp.where(u1 > 0, supply_only, jnp.where(u2 > 0, return_only, closed))
 
     def vector_field(self, t, y):
         x, v = y[0], y[1]
