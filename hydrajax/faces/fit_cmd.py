@@ -346,7 +346,10 @@ def _read_input(path: Path, column: str | None):
 def run_predict(args) -> int:
     from ..io import BenchFormatError
     from .._checks import ParameterError
+    from .diagnose_cmd import is_diagnosed_model, run_predict_diagnosed
 
+    if is_diagnosed_model(args.model):  # written by `hydrajax diagnose`
+        return run_predict_diagnosed(args)
     try:
         valve, supply = read_model_file(args.model)
         header, rows, x = _read_input(args.input, args.column)

@@ -1,0 +1,9 @@
+"""Find the missing effect: locate where model and measurement disagree, name the
+effect, add it and show the gap shrink. See ``docs/diagnosis.md``."""
+
+from .effects import STATIC_EFFECTS as STATIC_EFFECTS, SYSTEM_EFFECTS as SYSTEM_EFFECTS
+from .generator import generate as generate
+from .rig import Rig as Rig
+from .system import diagnose_time_series as diagnose_time_series
+from .timeseries import TimeSeries as TimeSeries
+from .workflow import diagnose as diagnose

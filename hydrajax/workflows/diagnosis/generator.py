@@ -1,0 +1,191 @@
+"""Hidden-effect data: simulate a rig with chosen effects at chosen strengths, plus sensor noise.
+
+    data = generate(rig, "multisine", {"coulomb_friction": {"mu": 200.0}}, seed=0)
+
+Excitations a test engineer would use (all spool-position commands [m],
+smooth so that the solver does not stall): ``multisine`` (a few sines with
+random phases, 0.5–8 Hz, peak about 0.5 L), ``chirp`` (0.5 → 10 Hz, 0.4 L),
+``steps`` (smoothed steps between random levels in ±0.5 L, 0.2 s apart) and
+``null`` (small motion around null, ±3 % of L). Noise: Gaussian,
+σ_x = 1 µm on x_p and σ_P = 20 kPa on P_1, P_2 by default; x_v is recorded
+without noise (it is the command).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from ..._checks import ParameterError
+from ...components.inputs.base import AbstractSignal
+from ...kernel.simulate import simulate
+from ...kernel.solver import SolverSettings
+from ...kernel.status import Status
+from .effects import SYSTEM_EFFECTS
+from .timeseries import DEFAULT_SIGMA, TimeSeries
+
+EXCITATIONS = ("multisine", "chirp", "steps", "null")
+
+
+class SumOfSines(AbstractSignal):
+    """x(t) = Σ a_j sin(2π f_j t + φ_j) · (1 − e^(−t/t_r)) [m] (ramped in over t_r)."""
+
+    amplitudes: jnp.ndarray
+    frequencies: jnp.ndarray
+    phases: jnp.ndarray
+    ramp_time: float = 0.05
+    units: ClassVar[dict] = {"amplitudes": "m", "frequencies": "Hz", "phases": "rad",
+                             "ramp_time": "s"}
+
+    def __call__(self, t):
+        s = jnp.sum(self.amplitudes * jnp.sin(2 * jnp.pi * self.frequencies * t + self.phases))
+        return s * (1.0 - jnp.exp(-t / self.ramp_time))
+
+
+class Chirp(AbstractSignal):
+    """x(t) = a sin(2π (f0 t + (f1 − f0) t²/(2T))) [m], linear sweep f0 → f1 over T."""
+
+    amplitude: float
+    f0: float
+    f1: float
+    duration: float
+    units: ClassVar[dict] = {"amplitude": "m", "f0": "Hz", "f1": "Hz", "duration": "s"}
+
+    def __call__(self, t):
+        phase = self.f0 * t + (self.f1 - self.f0) * t * t / (2 * self.duration)
+        return self.amplitude * jnp.sin(2 * jnp.pi * phase)
+
+
+class SmoothSteps(AbstractSignal):
+    """Steps to ``levels`` [m] at ``times`` [s], each smoothed as a tanh of width ``width`` [s]."""
+
+    times: jnp.ndarray
+    levels: jnp.ndarray
+    width: float = 0.01
+    units: ClassVar[dict] = {"times": "s", "levels": "m", "width": "s"}
+
+    def __call__(self, t):
+        jumps = jnp.diff(jnp.concatenate([jnp.zeros(1), self.levels]))
+        return jnp.sum(jumps * 0.5 * (1 + jnp.tanh((t - self.times) / self.width)))
+
+
+def excitation(kind: str, rig, duration: float, rng) -> AbstractSignal:
+    """A spool command of the given kind (module doc)."""
+    L = rig.L
+    if kind == "multisine":
+        f = np.array([0.7, 1.9, 3.7, 6.1])
+        a = 0.5 * L / len(f) * np.ones_like(f) * 1.6
+        return SumOfSines(jnp.asarray(a), jnp.asarray(f), jnp.asarray(rng.uniform(0, 2 * np.pi, f.size)))
+    if kind == "chirp":
+        return Chirp(0.4 * L, 0.5, 10.0, duration)
+    if kind == "steps":
+        times = np.arange(0.05, duration, 0.2)
+        return SmoothSteps(jnp.asarray(times), jnp.asarray(rng.uniform(-0.5, 0.5, times.size) * L))
+    if kind == "null":
+        f = np.array([1.3, 3.1, 5.3])
+        return SumOfSines(jnp.asarray(0.03 * L / len(f) * np.ones(3) * 1.5), jnp.asarray(f),
+                          jnp.asarray(rng.uniform(0, 2 * np.pi, 3)))
+    raise ParameterError(f"excitation(kind={kind!r}): expected one of {EXCITATIONS}")
+
+
+def truth_plant(rig, command, hidden: dict):
+    """The rig's plant with the hidden effects set: ``{effect: {parameter: value}}``."""
+    plant = rig.plant(command)
+    for name, values in hidden.items():
+        if name not in SYSTEM_EFFECTS:
+            raise ParameterError(f"hidden effect {name!r}: expected one of {list(SYSTEM_EFFECTS)}")
+        eff = SYSTEM_EFFECTS[name](rig)
+        known = {p.name: p for p in eff.parameters}
+        for k in values:
+            if k not in known:
+                raise ParameterError(f"hidden effect {name!r}: unknown parameter {k!r}; "
+                                     f"expected some of {list(known)}")
+        plant = eff.with_values(plant, [values.get(p.name, p.off if p.score else p.start)
+                                        for p in eff.parameters])
+        if eff.refit_variant is not None and any(values.get(p.name, p.off) != p.off
+                                                 for p in eff.parameters if p.score):
+            plant = eff.refit_variant(plant)
+    return plant
+
+
+#: Settings of the "truth" simulation (tighter than any fit uses).
+TRUTH_SETTINGS = SolverSettings("tsit5", 1e-9, 1e-11, 200_000)
+
+
+def generate(rig, kind: str, hidden: dict | None = None, *, seed: int = 0, duration: float = 1.0,
+             rate: float = 400.0, sigma: dict | None = None,
+             settings: SolverSettings = TRUTH_SETTINGS) -> TimeSeries:
+    """Simulated measurements of ``rig`` under excitation ``kind`` with ``hidden`` effects.
+
+    Args:
+        rig: the :class:`~hydrajax.workflows.diagnosis.rig.Rig`.
+        kind: ``multisine``, ``chirp``, ``steps`` or ``null``.
+        hidden: ``{effect name: {parameter name: value}}`` (SI), e.g.
+            ``{"valve_lap": {"lap": -2e-5}}``; ``None`` = no hidden effect.
+        seed: noise and phase seed.
+        duration [s], rate [Hz]: length and sampling rate.
+        sigma: noise levels ``{"x_p": m, "P_1": Pa, "P_2": Pa}``.
+    """
+    hidden = hidden or {}
+    sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
+    rng = np.random.default_rng(seed)
+    command = excitation(kind, rig, duration, rng)
+    plant = truth_plant(rig, command, hidden)
+    ts = np.arange(int(round(duration * rate))) / rate
+    res = simulate(plant, jnp.asarray(ts), settings)
+    if int(res.status) != Status.SUCCESS:
+        raise ParameterError(f"generate({kind!r}, {hidden}): the rig simulation stopped "
+                             f"({Status(int(res.status)).name}); lower the excitation or strength")
+    y = np.asarray(res.states)
+    xv = np.asarray(eqx.filter_vmap(command)(jnp.asarray(ts)))
+    xp = y[:, 0] + rng.normal(0, sigma["x_p"], ts.size)
+    p1 = y[:, 2] + rng.normal(0, sigma["P_1"], ts.size)
+    p2 = y[:, 3] + rng.normal(0, sigma["P_2"], ts.size)
+    return TimeSeries(ts, xv, xp, p1, p2, source=f"generated {kind} seed {seed}",
+                      truth={"hidden": hidden, "sigma": sigma, "excitation": kind})
+
+
+def generate_bench_curves(hidden: dict | None = None, *, seed: int = 0, points: int = 400,
+                          rated_input: float = 0.025, params=(3.4e-6, 5e-4, 0.6),
+                          supply_pressure: float = 2980 * 6894.757293168361,
+                          flow_pressure_drop: float = 1000 * 6894.757293168361,
+                          sigma=None):
+    """Static bench curves (leakage, pressure gain, flow gain) of a Chapter 4 valve with
+    hidden static effects, each swept up then down over ±rated_input (``points`` rows),
+    plus Gaussian noise (default σ = 0.005 GPM, 30 psi, 0.02 GPM).
+
+    ``hidden``: ``{"pilot_leakage": {"Q_p": m³/s}, "null_bias": {"x_b": A},
+    "hysteresis": {"h": A}}``. Returns ``{kind: StaticCurve}``."""
+    from ..fitting import leakage as lk
+    from .effects import STATIC_EFFECTS
+    from .static import StaticBenchModel, StaticCurve
+
+    gpm, psi = 6.30901964e-5, 6894.757293168361
+    sigma = sigma or {"leakage": 0.005 * gpm, "pressure_gain": 30 * psi, "flow_gain": 0.02 * gpm}
+    hidden = hidden or {}
+    values = {"pilot_leakage": 0.0, "null_bias": 0.0, "hysteresis": 0.0}
+    keys = {"pilot_leakage": "Q_p", "null_bias": "x_b", "hysteresis": "h"}
+    for name, v in hidden.items():
+        if name not in STATIC_EFFECTS:
+            raise ParameterError(f"hidden static effect {name!r}: expected one of "
+                                 f"{list(STATIC_EFFECTS)}")
+        values[name] = float(v[keys[name]])
+    model = StaticBenchModel(lk.symmetric_model(lk.LeakageParameters(*params)),
+                             values["null_bias"], values["hysteresis"], values["pilot_leakage"])
+    rng = np.random.default_rng(seed)
+    half = points // 2
+    up = np.linspace(-rated_input, rated_input, half)
+    # dense near null, where the curves change fastest
+    up = rated_input * np.sign(up / rated_input) * np.abs(up / rated_input) ** 2
+    x = np.concatenate([up, up[::-1]])
+    out = {}
+    for kind, dp, sign in (("leakage", supply_pressure, 1.0),
+                           ("pressure_gain", supply_pressure, 1.0),
+                           ("flow_gain", flow_pressure_drop, -1.0)):
+        c0 = StaticCurve(kind, x, np.zeros_like(x), sigma[kind], dp, sign)
+        y = np.asarray(c0.channel(1.0).predict(model)) + rng.normal(0, sigma[kind], x.size)
+        out[kind] = StaticCurve(kind, x, y, sigma[kind], dp, sign)
+    return out

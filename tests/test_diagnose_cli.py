@@ -1,0 +1,89 @@
+"""`hydrajax diagnose`: bad input is refused naming file, column and problem."""
+
+import numpy as np
+import pytest
+
+from hydrajax.faces.cli import main
+from hydrajax.workflows.diagnosis.data import DataError, read_rig, read_time_series
+
+RIG_TOML = """
+[supply]
+PS = 1e7
+PR = 0.0
+[valve]
+alpha = 2e-5
+L = 1e-3
+[cylinder]
+A1 = 5e-4
+A2 = 5e-4
+V10 = 7e-5
+V20 = 7e-5
+stroke = 0.2
+beta = 1e9
+[load]
+m = 20.0
+b = 2000.0
+k = 0.0
+[fit]
+parameters = ["valve.alpha", "cylinder.beta", "load.b"]
+"""
+
+
+def _csv(path, n=100, header="t,xv,xp,P1,P2", t=None, p=5e6, bad=None):
+    t = np.arange(n) * 1e-3 if t is None else t
+    rows = [header]
+    for i, ti in enumerate(t):
+        vals = [repr(float(ti)), "1e-5", "0.0", repr(p), repr(p)]
+        if bad is not None and i == bad[0]:
+            vals[bad[1]] = bad[2]
+        rows.append(",".join(vals))
+    path.write_text("\n".join(rows) + "\n")
+    return path
+
+
+def test_reads_good_file_and_rig(tmp_path):
+    d = read_time_series(_csv(tmp_path / "a.csv"), supply_pressure=1e7)
+    assert d.t.size == 100
+    rig = read_rig(_write(tmp_path / "rig.toml", RIG_TOML))
+    assert rig.fit == ("valve.alpha", "cylinder.beta", "load.b") and rig.PS == 1e7
+
+
+def _write(p, s):
+    p.write_text(s)
+    return p
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(header="t,xv,xp,P1"), r"missing column\(s\) \['P2'\]"),
+    (dict(t=np.r_[np.arange(60) * 1e-3, 0.01, np.arange(61, 100) * 1e-3]), "non-monotone"),
+    (dict(t=np.r_[np.arange(60) * 1e-3, 59 * 1e-3, np.arange(61, 100) * 1e-3]), "duplicated"),
+    (dict(bad=(5, 3, "nan")), r"line 7, column 'P1'.*not finite"),
+    (dict(bad=(5, 2, "abc")), r"line 7, column 'xp': cannot read 'abc'"),
+    (dict(p=50.0), r"column 'P1'.*look like bar"),
+    (dict(n=20), r"only 20 data rows"),
+])
+def test_bad_time_series_refused(tmp_path, kwargs, match):
+    f = _csv(tmp_path / "bad.csv", **kwargs)
+    with pytest.raises(DataError, match=match) as e:
+        read_time_series(f, supply_pressure=1e7)
+    assert str(f) in str(e.value)
+
+
+def test_bad_rig_refused(tmp_path):
+    f = _write(tmp_path / "rig.toml", RIG_TOML.replace("beta = 1e9", ""))
+    with pytest.raises(DataError, match=r"\[cylinder\] is missing key 'beta'"):
+        read_rig(f)
+    f = _write(tmp_path / "rig2.toml", RIG_TOML.replace('"load.b"]', '"load.c"]'))
+    with pytest.raises(DataError, match="unknown parameter 'load.c'"):
+        read_rig(f)
+
+
+def test_cli_exit_code_and_message(tmp_path, capsys):
+    f = _csv(tmp_path / "bad.csv", header="t,xv,xp,P1")
+    rig = _write(tmp_path / "rig.toml", RIG_TOML)
+    assert main(["diagnose", str(f), "--rig", str(rig), "--out", str(tmp_path / "o")]) == 2
+    assert "missing column" in capsys.readouterr().err
+    assert main(["diagnose", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert "needs --rig" in capsys.readouterr().err
+    assert main(["diagnose", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert "missing bench file" in capsys.readouterr().err

@@ -1,0 +1,124 @@
+"""Effect library: every effect reduces exactly to the baseline at its off value, and each
+augmentation is the stated equation."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import hydrajax as hj
+from hydrajax.components.valves.servo import _opening
+from hydrajax.kernel import SolverSettings
+from hydrajax.systems.effect_plant import leakage_opening
+from hydrajax.workflows.diagnosis import Rig
+from hydrajax.workflows.diagnosis.effects import STATIC_EFFECTS, SYSTEM_EFFECTS, system_effects
+from hydrajax.workflows.diagnosis.generator import SumOfSines, truth_plant
+from hydrajax.workflows.diagnosis.static import StaticBenchModel, StaticCurve
+from hydrajax.workflows.fitting import leakage as lk
+
+RIG = Rig(PS=1e7, PR=0.0, alpha=2e-5, L=1e-3, A1=5e-4, A2=5e-4, V10=7e-5, V20=7e-5,
+          stroke=0.2, beta=1e9, m=20.0, b=2000.0)
+CMD = SumOfSines(jnp.array([2e-4, 1e-4]), jnp.array([2.0, 5.0]), jnp.array([0.3, 1.0]))
+TS = jnp.linspace(0.0, 0.3, 61)
+ST = SolverSettings("tsit5", 1e-8, 1e-10, 50_000)
+
+
+@pytest.fixture(scope="module")
+def baseline_states():
+    return np.asarray(hj.simulate(RIG.plant(CMD), TS, ST).states)
+
+
+def test_library_names_are_the_interface():
+    assert set(SYSTEM_EFFECTS) == {"valve_leakage", "valve_lap", "cylinder_leakage",
+                                   "coulomb_friction", "spool_dynamics", "entrained_air"}
+    assert set(STATIC_EFFECTS) == {"pilot_leakage", "null_bias", "hysteresis"}
+
+
+@pytest.mark.parametrize("name", sorted(SYSTEM_EFFECTS))
+def test_off_value_is_the_baseline_exactly(name, baseline_states):
+    eff = SYSTEM_EFFECTS[name](RIG)
+    on = eff.with_values(RIG.plant(CMD), [p.typical for p in eff.parameters])
+    off = eff.switched_off(on)
+    y = np.asarray(hj.simulate(off, TS, ST).states)
+    np.testing.assert_array_equal(y, baseline_states)
+    y_on = np.asarray(hj.simulate(on, TS, ST).states)
+    assert np.max(np.abs(y_on[:, 2] - baseline_states[:, 2])) > 1.0  # the effect does something
+
+
+def test_valve_leakage_is_chapter_4_opening():
+    x0, k = 2e-5, 0.3
+    z = jnp.linspace(-5e-4, 5e-4, 41)
+    # eqs. (4.4)-(4.5): a(z) = x0 + z (z >= 0), x0^2/(x0 - k z) (z < 0)
+    np.testing.assert_allclose(z.clip(0) + leakage_opening(z, x0, k), _opening(z, x0, k),
+                               rtol=1e-14)
+    g = jax.grad(lambda a: jnp.sum(leakage_opening(z, a, k)))(0.0)
+    assert np.isfinite(g)
+
+
+def test_entrained_air_bulk_modulus():
+    eff = SYSTEM_EFFECTS["entrained_air"](RIG)
+    X = 2e-3
+    plant = eff.with_values(RIG.plant(CMD), [X])
+    y = jnp.array([0.001, 0.02, 3e6, 6e6, 0.0])
+    base = RIG.plant(CMD).vector_field(0.1, y)
+    aug = plant.vector_field(0.1, y)
+    beta = RIG.beta
+    p = np.array([3e6, 6e6])
+    expected = 1.0 / (1.0 / beta + X / p) / beta  # beta_eff/beta
+    np.testing.assert_allclose(np.asarray(aug[2:4] / base[2:4]), expected, rtol=1e-12)
+
+
+def test_spool_lag_state_matches_first_order_expansion_for_small_tau(baseline_states):
+    tau = 2e-4
+    eff = SYSTEM_EFFECTS["spool_dynamics"](RIG)
+    first = eff.with_values(RIG.plant(CMD), [tau])
+    lag = eff.refit_variant(first)
+    ya = np.asarray(hj.simulate(first, TS, ST).states)
+    yb = np.asarray(hj.simulate(lag, TS, ST).states)
+    effect = np.max(np.abs(ya[:, 2] - baseline_states[:, 2]))
+    diff = np.max(np.abs(ya[10:, 2] - yb[10:, 2]))
+    assert effect > 100.0  # Pa, far above the solver error
+    assert diff < 0.05 * effect  # O(tau^2) apart, after the lag's start-up transient
+
+
+def test_truth_plant_refuses_unknown_names():
+    with pytest.raises(hj.ParameterError, match="hidden effect 'friction'"):
+        truth_plant(RIG, CMD, {"friction": {"mu": 1.0}})
+    with pytest.raises(hj.ParameterError, match="unknown parameter 'mux'"):
+        truth_plant(RIG, CMD, {"coulomb_friction": {"mux": 1.0}})
+
+
+def test_static_effects_off_and_on():
+    base = lk.symmetric_model(lk.LeakageParameters(3.4e-6, 5e-4, 0.6))
+    x = np.concatenate([np.linspace(-0.02, 0.02, 50), np.linspace(0.02, -0.02, 50)])
+    sup = hj.Supply(2e7, 0.0)
+    m0 = StaticBenchModel(base)
+    c = StaticCurve("pressure_gain", x, np.zeros_like(x), 1.0, 2e7)
+    np.testing.assert_array_equal(np.asarray(c.channel(1.0).predict(m0)),
+                                  np.asarray(base.load_pressure(x, sup)))
+    h, b, q = 1e-4, 3e-5, 1e-6
+    m = StaticBenchModel(base, b, h, q)
+    d = c.direction
+    np.testing.assert_allclose(np.asarray(m.load_pressure(x, d, sup)),
+                               np.asarray(base.load_pressure(x - b - h * d, sup)), rtol=1e-14)
+    np.testing.assert_allclose(np.asarray(m.leakage(x, d, sup)),
+                               np.asarray(base.internal_leakage(x - b - h * d, sup)) + q,
+                               rtol=1e-14)
+    assert set(np.unique(d[1:-1])) == {-1.0, 1.0}
+
+
+def test_every_effect_declares_bounds_around_its_off_value():
+    for eff in system_effects(RIG):
+        for p in eff.parameters:
+            lo = -np.inf if p.lower is None else p.lower
+            hi = np.inf if p.upper is None else p.upper
+            assert lo <= p.off <= hi and p.typical > 0 and p.unit
+
+
+def test_chi2_tail_matches_scipy():
+    from scipy import stats
+
+    from hydrajax.workflows.diagnosis.core import chi2_sf
+
+    for x, q in [(3.84, 1), (10.8, 1), (5.99, 2), (30.0, 3), (0.0, 1)]:
+        assert chi2_sf(x, q) == pytest.approx(stats.chi2.sf(x, q), rel=1e-10, abs=1e-300)
