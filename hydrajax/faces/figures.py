@@ -50,6 +50,8 @@ def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
     ax.set_xlabel(_label(ds, fig_cfg.x))
     units = {ds[m].attrs.get("units", "") for m in fig_cfg.metrics}
     ax.set_ylabel(", ".join(fig_cfg.metrics) + (f" [{units.pop()}]" if len(units) == 1 else ""))
+    if fig_cfg.logx:
+        ax.set_xscale("log")
     if fig_cfg.logy:
         ax.set_yscale("log")
     ax.grid(True, alpha=0.3)

@@ -89,6 +89,7 @@ class MetricsFigureConfig(Strict):
     metrics: list[StrictStr] = Field(min_length=1)
     x: StrictStr
     lines: StrictStr | None = None
+    logx: StrictBool = False
     logy: StrictBool = False
     title: StrictStr | None = None
 
