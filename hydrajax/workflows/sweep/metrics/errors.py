@@ -58,9 +58,8 @@ class SignalNormOptions(MetricOptions):
     model: str
 
 
-@register_metric("max_abs")
-class MaxAbs(AbstractMetric):
-    """max |y| over the window."""
+class _SignalNorm(AbstractMetric):
+    """A norm of one model output over the window, in that output's unit."""
 
     options = SignalNormOptions
 
@@ -69,6 +68,11 @@ class MaxAbs(AbstractMetric):
 
     def needs(self, opts):
         return [(opts.model, opts.output)]
+
+
+@register_metric("max_abs")
+class MaxAbs(_SignalNorm):
+    """max |y| over the window."""
 
     def __call__(self, opts, signals):
         return jnp.max(jnp.abs(signals[(opts.model, opts.output)]))
@@ -78,16 +82,8 @@ class MaxAbs(AbstractMetric):
 
 
 @register_metric("rms")
-class Rms(AbstractMetric):
+class Rms(_SignalNorm):
     """√(mean y²) over the window."""
-
-    options = SignalNormOptions
-
-    def unit(self, opts, output_units):
-        return output_units[opts.model].get(opts.output, "1")
-
-    def needs(self, opts):
-        return [(opts.model, opts.output)]
 
     def __call__(self, opts, signals):
         return jnp.sqrt(jnp.mean(signals[(opts.model, opts.output)] ** 2))
