@@ -1,6 +1,6 @@
 """Systems: components assembled into right-hand sides, plus derived quantities."""
 
-from .base import AbstractSystem as AbstractSystem
+from .base import AbstractPlantWrapper as AbstractPlantWrapper, AbstractSystem as AbstractSystem
 from .incompressible import IncompressibleSystem as IncompressibleSystem
 from .linear import (
     hydraulic_damping_ratio as hydraulic_damping_ratio,

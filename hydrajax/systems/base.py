@@ -40,3 +40,27 @@ class AbstractSystem(eqx.Module):
     @abc.abstractmethod
     def pressure_out_of_range(self, y, margin):
         """True where a chamber pressure has left [P_R − margin, P_S + margin]."""
+
+
+class AbstractPlantWrapper(AbstractSystem):
+    """A system built around a wrapped ``plant`` (extra states, extra outputs or
+    time-varying parameters). The end stops, the pressure range and the supply
+    are the plant's, evaluated on the plant's part of the state
+    (:meth:`plant_state`)."""
+
+    plant: eqx.AbstractVar[AbstractSystem]
+
+    def plant_state(self, y):
+        """The plant's states within ``y`` (all of them unless overridden)."""
+        return y
+
+    def out_of_stroke(self, y):
+        return self.plant.out_of_stroke(self.plant_state(y))
+
+    def pressure_out_of_range(self, y, margin):
+        return self.plant.pressure_out_of_range(self.plant_state(y), margin)
+
+    @property
+    def supply(self):
+        """The plant's supply (the kernel's default pressure margin)."""
+        return self.plant.supply

@@ -8,11 +8,11 @@ import jax.numpy as jnp
 from ..components.controllers.base import OpenLoop
 from ..components.inputs.base import AbstractSignal
 from ..components.inputs.constant import Constant
-from .base import AbstractSystem
+from .base import AbstractPlantWrapper
 from .valve_cylinder import VELOCITY_SCALE_RATE, ValveCylinderSystem
 
 
-class IntegralActionSystem(AbstractSystem):
+class IntegralActionSystem(AbstractPlantWrapper):
     """``plant`` augmented with z = ∫(x_d − x_p) dt: y = (x_p, ẋ_p, P_1, P_2, z).
 
     The plant's controller receives the whole augmented state as its
@@ -50,13 +50,5 @@ class IntegralActionSystem(AbstractSystem):
     def outputs(self, t, y):
         return self._frozen(t, y).outputs(t, y[:4])
 
-    def out_of_stroke(self, y):
-        return self.plant.out_of_stroke(y[:4])
-
-    def pressure_out_of_range(self, y, margin):
-        return self.plant.pressure_out_of_range(y[:4], margin)
-
-    @property
-    def supply(self):
-        """The plant's supply (the kernel's default pressure margin)."""
-        return self.plant.supply
+    def plant_state(self, y):
+        return y[:4]

@@ -4,11 +4,11 @@ from typing import ClassVar
 
 
 from ..components.inputs.base import AbstractSignal
-from .base import AbstractSystem
+from .base import AbstractPlantWrapper, AbstractSystem
 from .valve_cylinder import ValveCylinderSystem
 
 
-class TrackingLoop(AbstractSystem):
+class TrackingLoop(AbstractPlantWrapper):
     """``plant`` (any system whose first state is x_p) with the outputs of the plant
     plus ``reference`` = x_d(t) [m] and ``tracking_error`` = x_p − x_d(t) [m].
 
@@ -38,14 +38,3 @@ class TrackingLoop(AbstractSystem):
         xd = self.reference(t)
         return {**self.plant.outputs(t, y), "reference": xd,
                 "tracking_error": y[0] - xd}
-
-    def out_of_stroke(self, y):
-        return self.plant.out_of_stroke(y)
-
-    def pressure_out_of_range(self, y, margin):
-        return self.plant.pressure_out_of_range(y, margin)
-
-    @property
-    def supply(self):
-        """The plant's supply (the kernel's default pressure margin)."""
-        return self.plant.supply

@@ -5,11 +5,11 @@ from typing import ClassVar
 import equinox as eqx
 
 from ..components.inputs.base import AbstractSignal
-from .base import AbstractSystem
+from .base import AbstractPlantWrapper
 from .valve_cylinder import ValveCylinderSystem
 
 
-class VaryingBulkModulusSystem(AbstractSystem):
+class VaryingBulkModulusSystem(AbstractPlantWrapper):
     """``plant`` with its cylinder's bulk modulus replaced by β(t) at every t.
 
     The state, outputs and failure conditions are those of ``plant``; only the
@@ -44,14 +44,3 @@ class VaryingBulkModulusSystem(AbstractSystem):
 
     def outputs(self, t, y):
         return self.plant.outputs(t, y)
-
-    def out_of_stroke(self, y):
-        return self.plant.out_of_stroke(y)
-
-    def pressure_out_of_range(self, y, margin):
-        return self.plant.pressure_out_of_range(y, margin)
-
-    @property
-    def supply(self):
-        """The plant's supply (used by the kernel for the default pressure margin)."""
-        return self.plant.supply
