@@ -73,14 +73,19 @@ def _need(table, key, where):
     return table[key]
 
 
-def load_fit_config(path: Path, data_override: Path | None = None) -> dict:
-    """Parse and validate a fit configuration into SI numbers and paths."""
+def _read_toml(path: Path) -> dict:
+    """The parsed TOML file, or a ConfigError naming the file."""
     try:
-        raw = tomllib.loads(Path(path).read_text())
+        return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
+
+
+def load_fit_config(path: Path, data_override: Path | None = None) -> dict:
+    """Parse and validate a fit configuration into SI numbers and paths."""
+    raw = _read_toml(path)
     known = {"data", "conditions", "curves", "start", "fit", "model"}
     extra = set(raw) - known
     if extra:
@@ -271,12 +276,7 @@ def read_model_file(path: Path):
     """(LeakyServovalve, Supply) from a ``model.toml`` written by ``hydrajax fit``."""
     from .. import LeakyServovalve, Supply
 
-    try:
-        raw = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    raw = _read_toml(path)
     if raw.get("format") != FORMAT:
         raise ConfigError(f"{path}: format = {raw.get('format')!r}; expected {FORMAT!r} "
                           "(a file written by `hydrajax fit`)")
