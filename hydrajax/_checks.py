@@ -64,6 +64,24 @@ def nonnegative(owner: str, name: str, value, unit: str) -> None:
     check(owner, name, value, unit, lambda a: a >= 0, ">= 0")
 
 
+def check_fields(module, *, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (),
+                 pairs: tuple[str, ...] = (), pair_order: str = "(port 1, port 2)") -> None:
+    """Sign and shape checks of an equinox module's fields, named after its class.
+
+    Units come from the module's ``units`` table, so the message and the
+    documented unit cannot drift apart. ``pairs`` are stacked two-element
+    fields (``shape (..., 2)``) whose entries follow ``pair_order``."""
+    owner = type(module).__name__
+    units = module.units
+    for field in positive:
+        check(owner, field, getattr(module, field), units[field], lambda a: a > 0, "> 0")
+    for field in nonnegative:
+        check(owner, field, getattr(module, field), units[field], lambda a: a >= 0, ">= 0")
+    for field in pairs:
+        check(owner, field, getattr(module, field), units[field],
+              lambda a: a.shape[-1:] == (2,), f"an array of shape (..., 2): {pair_order}")
+
+
 def _fmt(arr: np.ndarray) -> str:
     if arr.ndim == 0:
         return f"{float(arr):.6g}"

@@ -6,7 +6,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
-from ..._checks import _concrete, check, nonnegative, positive
+from ..._checks import _concrete, check, check_fields
 from ..valves.base import CHAMBER_DIRECTION
 
 
@@ -63,18 +63,11 @@ class DoubleActingCylinder(eqx.Module):
     }
 
     def __check_init__(self):
+        check_fields(self, positive=("areas", "volumes", "stroke", "bulk_modulus"),
+                     nonnegative=("leakage_coefficient", "coulomb_friction",
+                                  "viscous_friction", "friction_velocity"),
+                     pairs=("areas", "volumes"), pair_order="(chamber 1, chamber 2)")
         name = "DoubleActingCylinder"
-        positive(name, "areas", self.areas, "m^2")
-        positive(name, "volumes", self.volumes, "m^3")
-        for field in ("areas", "volumes"):
-            check(name, field, getattr(self, field), "", lambda a: a.shape[-1:] == (2,),
-                  "an array of shape (..., 2): (chamber 1, chamber 2)")
-        positive(name, "stroke", self.stroke, "m")
-        positive(name, "bulk_modulus", self.bulk_modulus, "Pa")
-        nonnegative(name, "leakage_coefficient", self.leakage_coefficient, "m^3/(s Pa)")
-        nonnegative(name, "coulomb_friction", self.coulomb_friction, "N")
-        nonnegative(name, "viscous_friction", self.viscous_friction, "N s/m")
-        nonnegative(name, "friction_velocity", self.friction_velocity, "m/s")
         areas, stroke = _concrete(self.areas), _concrete(self.stroke)
         if not self.constant_volume and areas is not None and stroke is not None:
             check(name, "volumes", self.volumes, "m^3",

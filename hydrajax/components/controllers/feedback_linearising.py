@@ -4,7 +4,7 @@ from typing import ClassVar
 
 from jaxtyping import ArrayLike
 
-from ..._checks import positive
+from ..._checks import check_fields
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
 from .base import AbstractController
@@ -50,12 +50,7 @@ class FeedbackLinearisingController(AbstractController):
                              "command_limit": "m"}
 
     def __check_init__(self):
-        name = "FeedbackLinearisingController"
-        positive(name, "position_gain", self.position_gain, "1/s^2")
-        positive(name, "velocity_gain", self.velocity_gain, "1/s")
-        positive(name, "force_rate", self.force_rate, "1/s")
-        positive(name, "nominal_bulk_modulus", self.nominal_bulk_modulus, "Pa")
-        positive(name, "command_limit", self.command_limit, "m")
+        check_fields(self, positive=tuple(self.units))
 
     def spool_position(self, t, measurement, plant=None):
         nom = self.nominal

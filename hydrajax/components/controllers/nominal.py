@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ..._checks import check, nonnegative, positive
+from ..._checks import check, check_fields
 from ..actuators.cylinder import DoubleActingCylinder
 from ..loads.mass_spring_damper import MassSpringDamper
 from ..orifice import orifice_pressure_factor
@@ -66,21 +66,14 @@ class NominalPlant(eqx.Module):
     }
 
     def __check_init__(self):
+        check_fields(self, positive=("areas", "volumes", "flow_coefficient", "mass"),
+                     nonnegative=("leakage_coefficient", "return_pressure", "damping",
+                                  "stiffness"),
+                     pairs=("areas", "volumes"), pair_order="(chamber 1, chamber 2)")
         name = "NominalPlant"
-        positive(name, "areas", self.areas, "m^2")
-        positive(name, "volumes", self.volumes, "m^3")
-        for field in ("areas", "volumes"):
-            check(name, field, getattr(self, field), "", lambda a: a.shape[-1:] == (2,),
-                  "an array of shape (..., 2): (chamber 1, chamber 2)")
-        nonnegative(name, "leakage_coefficient", self.leakage_coefficient, "m^3/(s Pa)")
-        positive(name, "flow_coefficient", self.flow_coefficient, "m^2/(s Pa^0.5)")
-        nonnegative(name, "return_pressure", self.return_pressure, "Pa")
         check(name, "supply_pressure", self.supply_pressure, "Pa",
               lambda a: a > np.asarray(self.return_pressure, dtype=float),
               f"> return_pressure={np.asarray(self.return_pressure)} Pa")
-        positive(name, "mass", self.mass, "kg")
-        nonnegative(name, "damping", self.damping, "N s/m")
-        nonnegative(name, "stiffness", self.stiffness, "N/m")
 
     @classmethod
     def from_components(cls, valve: UnifiedProportionalValve, cylinder: DoubleActingCylinder,

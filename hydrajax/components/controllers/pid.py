@@ -5,7 +5,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
-from ..._checks import nonnegative, positive
+from ..._checks import check_fields
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
 from .base import AbstractController
@@ -41,12 +41,9 @@ class PIDController(AbstractController):
                              "command_limit": "m"}
 
     def __check_init__(self):
-        name = "PIDController"
-        nonnegative(name, "proportional_gain", self.proportional_gain, "1")
-        nonnegative(name, "integral_gain", self.integral_gain, "1/s")
-        nonnegative(name, "derivative_gain", self.derivative_gain, "s")
-        nonnegative(name, "feedforward_gain", self.feedforward_gain, "s")
-        positive(name, "command_limit", self.command_limit, "m")
+        check_fields(self, positive=("command_limit",),
+                     nonnegative=("proportional_gain", "integral_gain", "derivative_gain",
+                                  "feedforward_gain"))
 
     def spool_position(self, t, measurement, plant=None):
         xd, vd = time_derivatives(self.reference, t, 1)

@@ -4,7 +4,7 @@ from typing import ClassVar
 
 from jaxtyping import ArrayLike
 
-from ..._checks import positive
+from ..._checks import check_fields, positive
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
 from .base import AbstractController
@@ -47,11 +47,7 @@ class SingularPerturbationController(AbstractController):
                              "force_gain": "m^2/(N s)", "command_limit": "m"}
 
     def __check_init__(self):
-        name = "SingularPerturbationController"
-        positive(name, "position_gain", self.position_gain, "1/s^2")
-        positive(name, "velocity_gain", self.velocity_gain, "1/s")
-        positive(name, "force_gain", self.force_gain, "m^2/(N s)")
-        positive(name, "command_limit", self.command_limit, "m")
+        check_fields(self, positive=tuple(self.units))
 
     @classmethod
     def from_bandwidth(cls, nominal, reference, natural_frequency, damping_ratio, force_gain,

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ..._checks import check, positive
+from ..._checks import check, check_fields
 from ..saturation import saturation
 from ..supply import Supply
 
@@ -38,9 +38,8 @@ class PiecewiseLinearValve(eqx.Module):
                              "lap_1": "m", "lap_2": "m"}
 
     def __check_init__(self):
+        check_fields(self, positive=("flow_coefficient", "spool_stroke"))
         name = "PiecewiseLinearValve"
-        positive(name, "flow_coefficient", self.flow_coefficient, "m^2.5/kg^0.5")
-        positive(name, "spool_stroke", self.spool_stroke, "m")
         for field in ("lap_1", "lap_2"):
             check(name, field, getattr(self, field), "m",
                   lambda a: np.abs(a) < np.asarray(self.spool_stroke),

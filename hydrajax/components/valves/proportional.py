@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ..._checks import check, nonnegative, positive
+from ..._checks import check, check_fields
 from ..saturation import saturation
 from .base import CHAMBER_DIRECTION, AbstractValve
 
@@ -45,15 +45,11 @@ class UnifiedProportionalValve(AbstractValve):
     }
 
     def __check_init__(self):
+        check_fields(self, positive=("flow_coefficient", "spool_stroke"),
+                     nonnegative=("transition_pressure",), pairs=("supply_laps", "return_laps"))
         name = "UnifiedProportionalValve"
-        positive(name, "flow_coefficient", self.flow_coefficient, "m^2.5/kg^0.5")
-        positive(name, "spool_stroke", self.spool_stroke, "m")
-        nonnegative(name, "transition_pressure", self.transition_pressure, "Pa")
         for field in ("supply_laps", "return_laps"):
-            value = getattr(self, field)
-            check(name, field, value, "m", lambda a: a.shape[-1:] == (2,),
-                  "an array of shape (..., 2): (port 1, port 2)")
-            check(name, field, value, "m",
+            check(name, field, getattr(self, field), "m",
                   lambda a: np.abs(a) < np.asarray(self.spool_stroke)[..., None],
                   f"of magnitude < spool_stroke = {self.spool_stroke} m")
 

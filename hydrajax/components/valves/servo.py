@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ..._checks import check, nonnegative, positive
+from ..._checks import check, check_fields
 from ..supply import Supply
 from .base import CHAMBER_DIRECTION, AbstractValve
 
@@ -58,22 +58,16 @@ class LeakyServovalve(AbstractValve):
     }
 
     def __check_init__(self):
+        pairs = ("supply_coefficients", "return_coefficients",
+                 "supply_leakage_gains", "return_leakage_gains")
+        check_fields(self, positive=pairs[:2] + ("null_opening",),
+                     nonnegative=pairs[2:] + ("transition_pressure",),
+                     pairs=pairs)
         name = "LeakyServovalve"
-        for field in ("supply_coefficients", "return_coefficients"):
-            positive(name, field, getattr(self, field), "m^3/(s Pa^0.5 [x])")
-        for field in ("supply_leakage_gains", "return_leakage_gains"):
-            nonnegative(name, field, getattr(self, field), "1")
-        for field in ("supply_coefficients", "return_coefficients",
-                      "supply_leakage_gains", "return_leakage_gains"):
-            check(name, field, getattr(self, field), self.units[field],
-                  lambda a: a.shape[-1:] == (2,),
-                  "an array of shape (..., 2): (port 1, port 2)")
-        positive(name, "null_opening", self.null_opening, "[x]")
         batch = np.shape(self.supply_coefficients)[:-1]
         check(name, "null_opening", self.null_opening, "[x]",
               lambda a: a.shape == () or a.shape == batch,
               f"a scalar (one x_0 shared by all lands) or of batch shape {batch}")
-        nonnegative(name, "transition_pressure", self.transition_pressure, "Pa")
 
     @classmethod
     def symmetric(cls, flow_gain, null_opening, leakage_gain, transition_pressure=0.0):
