@@ -133,7 +133,7 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
             ax.set_xlabel("log10(f/f_h)")
     fig.colorbar(cs, ax=axes.ravel().tolist(), label="log10 e_inf")
     fig.suptitle(f"e_inf of the simplified valve model; red: e_inf = {100 * bound:g} %", fontsize=9)
-    paths = _save_nolayout(fig, plt, out_dir, stem)
+    paths = _save(fig, plt, out_dir, stem, tight=False)
     # The frequency limit over (ζ_h, ε/L).
     lim = np.array([[chart.limit(z, lr, bound)["f_over_fh"] for lr in chart.lap_ratio] for z in chart.zeta])
     fig, ax = plt.subplots(figsize=(5.6, 4.2))
@@ -145,14 +145,3 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
     ax.set_ylabel("ζ_h [1]")
     ax.set_title("A-priori accuracy chart (constant chamber volumes, eq. 3.6)", fontsize=9)
     return paths + _save(fig, plt, out_dir, stem + "_limit")
-
-
-def _save_nolayout(fig, plt, out_dir: Path, stem: str) -> list[Path]:
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext in ("png", "pdf"):
-        p = out_dir / f"{stem}.{ext}"
-        fig.savefig(p, dpi=150)
-        paths.append(p)
-    plt.close(fig)
-    return paths

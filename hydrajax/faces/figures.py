@@ -86,10 +86,12 @@ def _fmt(value, unit) -> str:
     return f"{float(value):.4g} {unit}".strip()
 
 
-def _save(fig, plt, out_dir: Path, stem: str) -> list[Path]:
+def _save(fig, plt, out_dir: Path, stem: str, tight: bool = True) -> list[Path]:
+    """``stem.png`` and ``stem.pdf``; ``tight=False`` keeps a figure's own layout."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    fig.tight_layout()
+    if tight:
+        fig.tight_layout()
     for ext in ("png", "pdf"):
         path = out_dir / f"{stem}.{ext}"
         fig.savefig(path, dpi=150)
