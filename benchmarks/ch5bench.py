@@ -34,7 +34,7 @@ def run(ctx):
     total_scipy_per = []
     for traj in ("sine", "spline"):
         ref, period = ch5.reference(traj)
-        n_periods, spp = ch5.GRIDS[traj]
+        n_periods, spp, _ = ch5.GRIDS[traj]
         if ctx.smoke:
             n_periods = 2
         system = ch5.system(ref, controller=ch5.controller_for("singular_perturbation", ref))

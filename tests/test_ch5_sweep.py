@@ -1,13 +1,20 @@
 """Chapter 5 sweep extensions: builders and tracking metrics (no simulation)."""
 
+from pathlib import Path
+
 import jax.numpy as jnp
 import numpy as np
+import pydantic
 import pytest
 
+import hydrajax as hj
+from hydrajax.faces.config import load_config
 from hydrajax.systems.tracking_loop import TrackingLoop
 from hydrajax.workflows import ch5, tracking
 from hydrajax.workflows.sweep.metrics import get_metric
 from hydrajax.workflows.sweep.models import get_model
+
+SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 
 
 def _window(sigma_t, periods=10, n=100):
@@ -57,3 +64,117 @@ def test_builders_report_the_tracking_error(name):
                                       1.0) is not None
     p["reference.large_displacement"] = True
     assert builder.excitation_frequency(p) == 1.0 / ch5.SPLINE_PERIOD
+
+
+def test_fraction_at_limit_counts_samples_at_or_beyond_the_limit():
+    metric = get_metric("fraction_at_limit")
+    opts = metric.options(model="sp", limit=1e-3)
+    # x_v = 2L sin over one period of 1000 samples: |x_v| >= L on 2/3 of the period
+    k = np.arange(1000) / 1000
+    xv = jnp.asarray(2e-3 * np.sin(2 * np.pi * k))
+    got = float(metric(opts, {("sp", "x_v"): xv}))
+    assert got == pytest.approx(2 / 3, abs=2e-3)
+    assert float(metric(opts, {("sp", "x_v"): 0.5 * xv})) == 2e-3  # the two peaks, = L
+    assert float(metric(opts, {("sp", "x_v"): 0.4 * xv})) == 0.0
+    with pytest.raises(pydantic.ValidationError, match="limit"):
+        metric.options(model="sp", limit=0.0)
+
+
+def test_growth_metric_needs_three_window_periods():
+    with pytest.raises(pydantic.ValidationError, match="window_periods"):
+        get_metric("growth_per_period").options(model="sp", window_periods=2)
+
+
+def test_window_growth_is_the_engine_metric():
+    """The study's σ [1/s] and the engine's σT per period are one function."""
+    e, xd = _window(-0.3)
+    per_period = float(get_metric("growth_per_period")(
+        get_metric("growth_per_period").options(model="sp", window_periods=10),
+        {("sp", "tracking_error"): e, ("sp", "reference"): xd}))
+    per_second = float(tracking.window_growth(e, xd, 10, period=0.1))
+    assert per_second == pytest.approx(per_period / 0.1, rel=1e-12)
+
+
+@pytest.mark.parametrize("stem", ["ch5_bulk_modulus", "ch5_large_displacement"])
+def test_configs_use_the_study_window_and_the_valve_stroke(stem):
+    """The configs and ch5.robustness_study share the time grid, the metric window and L,
+    which is what makes their verdicts and robust ranges the same."""
+    cfg = load_config(SWEEPS / f"{stem}.toml")
+    spec = cfg.spec
+    traj = "spline" if spec.parameters["reference.large_displacement"] else "sine"
+    assert (spec.time.periods, spec.time.points_per_period,
+            spec.time.metric_periods) == ch5.GRIDS[traj]
+    kinds = {}
+    for ms in spec.metrics:
+        kinds.setdefault(ms.kind, []).append(ms)
+    for model in ("sp", "fl", "pid"):
+        assert any(ms.options.model == model for ms in kinds["fraction_at_limit"])
+    for ms in kinds["fraction_at_limit"]:
+        assert ms.options.output == "x_v" and ms.options.limit == ch5.SPOOL_STROKE
+    for ms in kinds["growth_per_period"] + kinds["last_period_max_abs"]:
+        assert ms.options.window_periods == spec.time.metric_periods
+    ratios = np.asarray(spec.axes[0].values[0]) / ch5.NOMINAL_BULK_MODULUS
+    np.testing.assert_allclose(ratios, np.geomspace(0.05, 10.0, 200), rtol=1e-13)
+    assert set(spec.traces) >= {"tracking_error", "reference"}
+
+
+def test_sweep_summary_reports_saturation_and_ranges():
+    ratios = np.array([0.05, 0.07, 0.1, 1.0, 10.0])
+    ok, stop = int(hj.Status.SUCCESS), int(hj.Status.OUT_OF_STROKE)
+    res = {"singular_perturbation": {
+        "status": np.array([stop, ok, ok, ok, ok]),
+        "growth_rate": np.array([np.nan, -0.01, -0.2, -np.inf, -np.inf]),
+        "max_error": np.array([np.nan, 5e-3, 9e-4, 7e-5, 7e-6]),
+        "saturation_fraction": np.array([np.nan, 0.2, 0.0, 0.0, 0.0])}}
+    s = ch5.sweep_summary(ratios, res)
+    assert list(s["verdicts"]["singular_perturbation"]) == [0, 0, 1, 1, 1]
+    assert s["robust_range_by_controller"]["singular_perturbation"] == [0.1, 10.0]
+    assert s["saturation"]["singular_perturbation"] == {
+        "ratio_min": 0.07, "ratio_max": 0.07, "points": 1, "max_fraction": 0.2,
+        "mean_fraction": 0.2, "unmeasured": 1}
+    assert ch5.marginal_bracket(ratios, s["verdicts"]["singular_perturbation"]) == (0.07, 0.1)
+
+
+def test_spline_analysis_reads_the_dataset_and_draws_the_trajectory(tmp_path):
+    """The ch5_robustness analysis on a (synthetic) spline dataset: ranges, saturation
+    and the nearest-β_nom errors from the arrays alone (no extra solve), and the
+    trajectory/error figure from the last-period traces."""
+    import json as _json
+
+    import xarray as xr
+
+    from hydrajax.faces import analyses
+
+    ratios = np.array([0.05, 0.08, 0.3, 0.9, 1.2, 10.0])
+    ok = int(hj.Status.SUCCESS)
+    phase = np.arange(11) / 10
+    data = {"beta_ratio": ("beta", ratios)}
+    for m, err in (("sp", [np.nan, 5e-3, 2e-3, 8e-4, 6e-4, 7e-5]),
+                   ("fl", [np.nan, 4e-3, 1e-3, 1e-5, 2e-5, 6e-4])):
+        data[f"status_{m}"] = ("beta", np.array([int(hj.Status.OUT_OF_STROKE)] + [ok] * 5,
+                                                np.int8))
+        data[f"growth_{m}"] = ("beta", np.array([np.nan, 0.02, -0.3, -np.inf, -np.inf,
+                                                 -np.inf]))
+        data[f"max_error_{m}"] = ("beta", np.array(err))
+        data[f"ss_error_{m}"] = ("beta", 0.9 * np.array(err))
+        data[f"saturation_{m}"] = ("beta", np.array([np.nan, 0.1, 0, 0, 0, 0]))
+        data[f"reference_{m}"] = (("beta", "phase"), np.tile(0.1 * np.sin(2 * np.pi * phase),
+                                                            (6, 1)))
+        data[f"tracking_error_{m}"] = (("beta", "phase"), np.tile(1e-4 * phase, (6, 1)))
+    ds = xr.Dataset(data, coords={"beta": ratios * ch5.NOMINAL_BULK_MODULUS, "phase": phase},
+                    attrs={"hydrajax_spec": _json.dumps(
+                        {"parameters": {"reference.large_displacement": True}})})
+    out = analyses._ch5_robustness_summary(ds)
+    assert out["trajectory"] == "spline"
+    # max error exactly 1 mm (FL at 0.3) is inside the bound (<=)
+    assert out["robust_range_by_controller"] == {"singular_perturbation": [0.9, 10.0],
+                                                 "feedback_linearising": [0.3, 10.0]}
+    assert out["saturation"]["singular_perturbation"]["ratio_max"] == 0.08
+    assert out["saturation"]["singular_perturbation"]["unmeasured"] == 1
+    assert out["errors_near_nominal"]["beta_ratio"] == 0.9
+    assert out["beta_marginal_grid_bracket_ratio"] == [0.08, 0.3]
+    assert "beta_marginal_ratio" not in out and "max_error_nominal" not in out
+    paths = analyses._ch5_robustness_figures(ds, tmp_path)
+    assert sorted(p.name for p in paths) == ["trajectory_error_nominal.pdf",
+                                             "trajectory_error_nominal.png"]
+    assert all(p.stat().st_size > 0 for p in paths)

@@ -87,8 +87,10 @@ def test_simulated_boundary_matches_routh_hurwitz(run):
 
 def test_bisection_locates_the_boundary_to_a_tenth_of_a_percent(run):
     beta, (lo, hi), history = tracking.bisect_marginal(run, 0.09 * BN, 0.0925 * BN, rtol=1e-3)
-    assert hi / lo - 1 < 1e-3
-    assert lo <= BETA_STAR * (1 + 2e-4) and hi >= BETA_STAR * (1 - 2e-4)
+    assert hi / lo - 1 < 1e-3 and lo < beta < hi
+    # the simulated boundary is the Routh–Hurwitz one of the cancelled loop to 0.1 %;
+    # what is left is the bias of the period-difference growth fit over a 10-period
+    # window (the marginal mode, 19.7 Hz, is close to the 2nd harmonic of the forcing)
     assert abs(beta / BETA_STAR - 1) < 1e-3
     assert len(history) >= 6
 
@@ -98,6 +100,28 @@ def test_valve_saturated_oscillation_is_unstable(run):
     assert int(out["status"]) == hj.Status.SUCCESS  # bounded by the valve, not diverged
     assert float(out["saturation_fraction"]) > 0
     assert int(out["verdict"]) == tracking.Verdict.UNSTABLE
+    # the window's saturation share is the share of its samples with |x_v| >= L
+    xv = np.asarray(out["x_v"])[1000:2000]
+    assert float(out["saturation_fraction"]) == np.mean(np.abs(xv) >= ch5.SPOOL_STROKE)
+
+
+def test_saturation_alone_makes_the_verdict_unstable():
+    ok = hj.Status.SUCCESS
+    assert int(tracking.verdict(ok, -0.5, 0.0)) == tracking.Verdict.STABLE
+    assert int(tracking.verdict(ok, -0.5, 0.01)) == tracking.Verdict.UNSTABLE
+    assert int(tracking.verdict(ok, 0.1, 0.0)) == tracking.Verdict.UNSTABLE
+    assert int(tracking.verdict(hj.Status.OUT_OF_STROKE, jnp.nan, 0.0)) == tracking.Verdict.UNSTABLE
+    assert int(tracking.verdict(hj.Status.MAX_STEPS, jnp.nan, 0.0)) == \
+        tracking.Verdict.UNDETERMINED
+
+
+def test_robust_means_stable_and_at_most_the_bound():
+    v = [tracking.Verdict.UNSTABLE, tracking.Verdict.STABLE, tracking.Verdict.STABLE,
+         tracking.Verdict.STABLE, tracking.Verdict.UNDETERMINED, tracking.Verdict.STABLE]
+    err = [1e-4, 1e-3, 5e-4, 2e-4, 1e-4, np.nan]
+    assert list(tracking.robust_mask(v, err, 1e-3)) == [False, True, True, True, False, False]
+    assert tracking.robust_range([1, 2, 3, 4, 5, 6], v, err, 1e-3) == (2.0, 4.0)
+    assert tracking.robust_range([1, 2], v[:1] * 2, err[:2], 1e-3) is None
 
 
 def test_sweep_is_vmapped_and_ranges_are_contiguous(run):
@@ -133,3 +157,33 @@ def test_max_error_sensitivities_autodiff_vs_finite_differences():
     np.testing.assert_allclose(grad, fd, rtol=1e-4)
     # larger gains track better
     assert np.all(grad < 0)
+
+
+def test_slowly_drifting_beta_keeps_the_error_bounded(run):
+    """β falls smoothly from β_nom to 0.2 β_nom over the run (entrained air, heating):
+    the error stays bounded and follows the static (frozen-β) error of the β reached."""
+    out = ch5.drifting_beta_run("sine", 0.2)
+    assert int(out["status"]) == hj.Status.SUCCESS
+    per = out["period_max_error"]
+    static_end = float(run(jnp.asarray(0.2 * BN))["ss_error"])
+    static_nom = float(run(jnp.asarray(BN))["ss_error"])
+    assert per[0] == pytest.approx(static_nom, rel=0.05)
+    # bounded: never above the static error at the lowest β, and ending near it
+    assert np.max(per) <= 1.05 * static_end
+    assert per[-1] == pytest.approx(static_end, rel=0.1)
+    assert float(out["saturation_fraction"]) == 0.0  # spool inside ±L as β falls
+    assert float(out["beta"][-1]) == pytest.approx(0.2 * BN, rel=1e-12)
+
+
+def test_servovalve_leakage_degrades_tracking_near_null():
+    """The thesis's future work: a leaking servovalve (Ch. 4 model) in the plant while the
+    law assumes the leak-free valve; 1 mm sine at β_nom."""
+    out = ch5.leakage_study(n_periods=8)
+    free, leak = out["leak_free"], out["leaking"]
+    assert int(free["status"]) == int(leak["status"]) == hj.Status.SUCCESS
+    # leak-free: the cancelled loop's frequency response (linear, so ∝ amplitude)
+    gain = abs(tracking.error_frequency_response(W, BN, *LOAD, KP, KV, ch5.FORCE_GAIN))
+    assert float(free["ss_error"]) == pytest.approx(1e-3 * gain, rel=2e-3)
+    # with leakage the error near null is two orders of magnitude larger, still bounded
+    assert float(leak["max_error"]) > 100 * float(free["max_error"])
+    assert float(leak["max_error"]) < 1e-3

@@ -23,7 +23,10 @@ an initial mismatch.
 
 from __future__ import annotations
 
+import functools
+
 import diffrax
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -42,6 +45,7 @@ from ..components.valves.proportional import UnifiedProportionalValve
 from ..components.valves.servo import LeakyServovalve
 from ..kernel.simulate import simulate
 from ..kernel.solver import SolverSettings
+from ..kernel.status import Status
 from ..systems.integral_action import IntegralActionSystem
 from ..systems.valve_cylinder import ValveCylinderSystem
 from ..systems.varying_bulk_modulus import VaryingBulkModulusSystem
@@ -96,8 +100,10 @@ def spline_reference() -> CubicSplineSignal:
     return CubicSplineSignal.through(*SPLINE_KNOTS, boundary="periodic")
 
 
+@functools.lru_cache(maxsize=None)
 def reference(name: str):
-    """``"sine"`` or ``"spline"``; returns (signal, period [s])."""
+    """``"sine"`` or ``"spline"``; returns (signal, period [s]) (one shared, immutable
+    signal per name)."""
     if name == "sine":
         return sine_reference(), 1.0 / SINE_FREQUENCY
     if name == "spline":
@@ -170,10 +176,24 @@ def pid_controller(ref):
     return PIDController(ref, kp, ki, kd, ff, COMMAND_LIMIT)
 
 
+@eqx.filter_jit
+def _start_derivatives(ref):
+    return time_derivatives(ref, 0.0, 2)
+
+
+#: (x_d, ẋ_d, ẍ_d) at t = 0 by reference signal, kept with the signal itself
+_START: dict[int, tuple] = {}
+
+
 def initial_state(ref, supply=None, areas=(AREA, AREA)):
     """(x_p, ẋ_p, (P_1, P_2)) on the reference at t = 0: F(0) = F_d(0)."""
-    with jax.ensure_compile_time_eval():  # the reference is data, even under jit
-        xd, vd, ad = (float(v) for v in time_derivatives(ref, 0.0, 2))
+    hit = _START.get(id(ref))
+    if hit is not None and hit[0] is ref:
+        xd, vd, ad = hit[1]
+    else:
+        with jax.ensure_compile_time_eval():  # the reference is data, even under jit
+            xd, vd, ad = (float(v) for v in _start_derivatives(ref))
+        _START[id(ref)] = (ref, (xd, vd, ad))
     force = MASS * ad + DAMPING * vd + STIFFNESS * xd
     ps, pr = SUPPLY_PRESSURE, RETURN_PRESSURE
     a1, a2 = areas
@@ -210,8 +230,11 @@ def system(ref, bulk_modulus=NOMINAL_BULK_MODULUS, controller=None, start="on_re
 
 # --- the robustness study ---------------------------------------------------------
 
-#: Save grids of the study: (periods simulated, samples per period) per trajectory.
-GRIDS = {"sine": (20, 100), "spline": (6, 200)}
+#: Save grids of the study, per trajectory: (periods simulated, samples per period,
+#: periods in the metric window). The sweep configs use the same grids
+#: (``[time]`` periods, points_per_period, metric_periods), so that the two give the
+#: same numbers (:mod:`hydrajax.workflows.tracking`, "Metric window").
+GRIDS = {"sine": (20, 100, 10), "spline": (6, 200, 3)}
 #: Max-error bound of the robust range: 2 % of the sine amplitude [m].
 ERROR_BOUND = 0.02 * SINE_AMPLITUDE
 
@@ -228,12 +251,16 @@ def controller_for(kind: str, ref):
                      "'feedback_linearising' or 'pid'")
 
 
+@functools.lru_cache(maxsize=None)
 def runner(trajectory: str, controller: str = "singular_perturbation", settings=SETTINGS):
-    """Compiled β [Pa] -> tracking metrics for one trajectory and controller."""
+    """Compiled β [Pa] -> tracking metrics for one trajectory and controller, over the
+    metric window of :data:`GRIDS`. Cached: one function (one compilation) per
+    (trajectory, controller, settings) in a process."""
     ref, period = reference(trajectory)
-    n_periods, spp = GRIDS[trajectory]
+    n_periods, spp, window = GRIDS[trajectory]
     return tracking.make_runner(system(ref, controller=controller_for(controller, ref)), ref,
-                                period, n_periods, spp, settings, SPOOL_STROKE)
+                                period, n_periods, spp, settings, SPOOL_STROKE,
+                                window_periods=window)
 
 
 def drifting_bulk_modulus(duration, start=NOMINAL_BULK_MODULUS, end=0.2 * NOMINAL_BULK_MODULUS):
@@ -247,12 +274,13 @@ def drifting_bulk_modulus(duration, start=NOMINAL_BULK_MODULUS, end=0.2 * NOMINA
 def drifting_beta_run(trajectory: str = "sine", end_ratio=0.2, settings=SETTINGS):
     """Closed loop (SP controller) while β drifts from β_nom to ``end_ratio``·β_nom over
     the run (:class:`~hydrajax.systems.varying_bulk_modulus.VaryingBulkModulusSystem`).
-    Returns the tracking-metrics dict plus ``period_max_error`` (max |e| per period) [m]
-    and ``beta`` (β at the save times) [Pa]. The stability verdict is dropped: the
+    Returns the tracking-metrics dict (window: the last half of the run, where β is
+    lowest) plus ``period_max_error`` (max |e| per period) [m] and ``beta`` (β at the
+    save times) [Pa]. The stability verdict is dropped: the
     period-difference test assumes a time-invariant loop, and here the forced
     error itself changes from period to period as β falls."""
     ref, period = reference(trajectory)
-    n_periods, spp = GRIDS[trajectory]
+    n_periods, spp, _ = GRIDS[trajectory]
     beta = drifting_bulk_modulus(n_periods * period, NOMINAL_BULK_MODULUS,
                                  end_ratio * NOMINAL_BULK_MODULUS)
     sys = VaryingBulkModulusSystem(system(ref), beta)
@@ -264,56 +292,112 @@ def drifting_beta_run(trajectory: str = "sine", end_ratio=0.2, settings=SETTINGS
     return out
 
 
+def saturation_report(ratios, saturation_fraction, status):
+    """Where the spool command reached ±L: None if nowhere on the grid, else
+    {"ratio_min", "ratio_max" (β/β_nom of the grid points with saturation),
+    "points", "max_fraction", "mean_fraction" (share of the metric window at ±L, over
+    those points) [-], "unmeasured" (grid points whose run stopped early: no window,
+    saturation not measured)}."""
+    frac = np.asarray(saturation_fraction, float)
+    ratios = np.asarray(ratios, float)
+    unmeasured = int(np.sum(np.asarray(status) != Status.SUCCESS))
+    hit = np.isfinite(frac) & (frac > 0)
+    if not hit.any():
+        return None if unmeasured == 0 else {"points": 0, "unmeasured": unmeasured}
+    return {"ratio_min": float(ratios[hit].min()), "ratio_max": float(ratios[hit].max()),
+            "points": int(hit.sum()), "max_fraction": float(frac[hit].max()),
+            "mean_fraction": float(frac[hit].mean()), "unmeasured": unmeasured}
+
+
+def sweep_summary(ratios, results):
+    """Verdicts, robust ranges and saturation of one trajectory's β sweep — the one
+    definition used by :func:`robustness_study` and by the ``ch5_robustness`` analysis
+    of ``hydrajax run``.
+
+    Args:
+        ratios: β/β_nom of the grid, increasing, shape (n,).
+        results: {controller: {"status", "growth_rate", "max_error",
+            "saturation_fraction"}}, arrays of shape (n,) over the metric window.
+    Returns {"verdicts": {controller: Verdict codes}, "robust_range_by_controller":
+    {controller: [lo, hi] or None}, "saturation": {controller: saturation_report}}.
+    Robust: :func:`~hydrajax.workflows.tracking.robust_mask` with max error <=
+    :data:`ERROR_BOUND` (stable — no divergence, σ < 0, spool inside ±L over the
+    window — and max |e| over the window <= 1 mm)."""
+    out = {"verdicts": {}, "robust_range_by_controller": {}, "saturation": {}}
+    for ctrl, r in results.items():
+        v = np.asarray(tracking.verdict(jnp.asarray(r["status"]), jnp.asarray(r["growth_rate"]),
+                                        jnp.nan_to_num(jnp.asarray(r["saturation_fraction"]))))
+        out["verdicts"][ctrl] = v
+        rr = tracking.robust_range(ratios, v, r["max_error"], ERROR_BOUND)
+        out["robust_range_by_controller"][ctrl] = None if rr is None else list(rr)
+        out["saturation"][ctrl] = saturation_report(ratios, r["saturation_fraction"],
+                                                    r["status"])
+    return out
+
+
+def marginal_bracket(ratios, verdicts):
+    """(lo, hi) β/β_nom of the grid points around the stability boundary: the last
+    non-stable point below the run of stable points that reaches the top of the
+    grid, and the first point of that run; None if there is no such crossing."""
+    stable = np.asarray(verdicts) == tracking.Verdict.STABLE
+    below = np.where(~stable)[0]
+    if below.size == 0 or below[-1] + 1 >= stable.size:
+        return None
+    return float(ratios[below[-1]]), float(ratios[below[-1] + 1])
+
+
+def marginal_ratio(run, bracket, rtol=1e-3):
+    """β*/β_nom by bisection on the verdict of ``run`` inside ``bracket`` (β/β_nom).
+    Returns {"beta_marginal_ratio", "beta_marginal_bracket_ratio"}."""
+    b, (lo, hi), _ = tracking.bisect_marginal(run, bracket[0] * NOMINAL_BULK_MODULUS,
+                                              bracket[1] * NOMINAL_BULK_MODULUS, rtol)
+    return {"beta_marginal_ratio": b / NOMINAL_BULK_MODULUS,
+            "beta_marginal_bracket_ratio": [lo / NOMINAL_BULK_MODULUS,
+                                            hi / NOMINAL_BULK_MODULUS]}
+
+
 def robustness_study(n_points: int = 200, ratio_range=(0.05, 10.0),
                      controllers=("singular_perturbation", "feedback_linearising", "pid"),
                      trajectories=("sine", "spline"), bisection_rtol=1e-3, settings=SETTINGS):
     """β sweeps, marginal stability and robust ranges of Section 5.5 (and past it).
 
     Returns (summary dict of plain Python numbers, sweeps dict
-    {(controller, trajectory): arrays}). Summary keys: ``beta_marginal_ratio`` (bisection
-    on the sine verdict of the SP loop, to ``bisection_rtol``),
-    ``beta_marginal_ratio_analytic`` (Routh–Hurwitz), ``robust_range`` (SP, sine:
-    stable and max error < 1 mm), ``robust_range_by_controller``, ``max_error_nominal``,
-    ``ss_error_nominal`` [m] (SP, sine, β = β_nom), ``saturation`` (β/β_nom where the
-    spool reached ±L, per controller and trajectory)."""
+    {(controller, trajectory): arrays}). Summary keys: ``beta_marginal_ratio``,
+    ``beta_marginal_bracket_ratio`` (bisection on the sine verdict of the SP loop, to
+    ``bisection_rtol``, inside the grid's bracket), ``beta_marginal_ratio_analytic``
+    (Routh–Hurwitz), ``robust_range`` (SP, sine), ``robust_range_by_controller``
+    {controller: {trajectory: [lo, hi]}}, ``saturation`` {controller: {trajectory:
+    :func:`saturation_report`}}, ``max_error_nominal``, ``ss_error_nominal`` [m] (SP,
+    sine, β = β_nom). Metrics are over the metric window of :data:`GRIDS`, as in
+    ``hydrajax run sweeps/ch5_*.toml``; :func:`sweep_summary` defines "robust"."""
     ratios = np.geomspace(ratio_range[0], ratio_range[1], n_points)
     sweeps = {}
     summary = {"robust_range_by_controller": {}, "saturation": {}}
-    for ctrl in controllers:
-        for traj in trajectories:
-            run = runner(traj, ctrl, settings)
+    runners = {}
+    for traj in trajectories:
+        results = {}
+        for ctrl in controllers:
+            runners[(ctrl, traj)] = run = runner(traj, ctrl, settings)
             out = tracking.beta_sweep(run, ratios * NOMINAL_BULK_MODULUS)
             out["ratio"] = ratios
-            sweeps[(ctrl, traj)] = out
-            rr = tracking.robust_range(ratios, out["verdict"], out["max_error"], ERROR_BOUND)
-            summary["robust_range_by_controller"].setdefault(ctrl, {})[traj] = rr
-            sat = ratios[out["saturation_fraction"] > 0]
-            summary["saturation"].setdefault(ctrl, {})[traj] = (
-                None if sat.size == 0 else
-                {"ratio_min": float(sat.min()), "ratio_max": float(sat.max()),
-                 "points": int(sat.size),
-                 "max_fraction": float(out["saturation_fraction"].max())})
+            sweeps[(ctrl, traj)] = results[ctrl] = out
+        s = sweep_summary(ratios, results)
+        for ctrl in controllers:
+            sweeps[(ctrl, traj)]["verdict"] = s["verdicts"][ctrl]
+            summary["robust_range_by_controller"].setdefault(ctrl, {})[traj] = \
+                s["robust_range_by_controller"][ctrl]
+            summary["saturation"].setdefault(ctrl, {})[traj] = s["saturation"][ctrl]
     kp, kv = gains()
     _, beta_star = tracking.routh_hurwitz_boundary(MASS, DAMPING, STIFFNESS, kp, kv, FORCE_GAIN)
     summary["beta_marginal_ratio_analytic"] = float(beta_star) / NOMINAL_BULK_MODULUS
-    if ("singular_perturbation", "sine") in sweeps:
-        sw = sweeps[("singular_perturbation", "sine")]
-        stable = sw["verdict"] == tracking.Verdict.STABLE
-        # the upper edge of the unstable region: last unstable grid point below the
-        # first run of stable points that continues to the top of the grid
-        top = np.where(~stable)[0]
-        if top.size and top[-1] + 1 < n_points:
-            run = runner("sine", "singular_perturbation", settings)
-            lo, hi = ratios[top[-1]], ratios[top[-1] + 1]
-            b, bracket, _ = tracking.bisect_marginal(run, lo * NOMINAL_BULK_MODULUS,
-                                                        hi * NOMINAL_BULK_MODULUS,
-                                                        bisection_rtol)
-            summary["beta_marginal_ratio"] = b / NOMINAL_BULK_MODULUS
-            summary["beta_marginal_bracket_ratio"] = [x / NOMINAL_BULK_MODULUS for x in bracket]
-        summary["robust_range"] = summary["robust_range_by_controller"][
-            "singular_perturbation"]["sine"]
-        nominal = runner("sine", "singular_perturbation", settings)(
-            jnp.asarray(NOMINAL_BULK_MODULUS))
+    key = ("singular_perturbation", "sine")
+    if key in sweeps:
+        run = runners[key]
+        bracket = marginal_bracket(ratios, sweeps[key]["verdict"])
+        if bracket is not None:
+            summary.update(marginal_ratio(run, bracket, bisection_rtol))
+        summary["robust_range"] = summary["robust_range_by_controller"][key[0]]["sine"]
+        nominal = run(jnp.asarray(NOMINAL_BULK_MODULUS))
         summary["max_error_nominal"] = float(nominal["max_error"])
         summary["ss_error_nominal"] = float(nominal["ss_error"])
     return summary, sweeps
@@ -323,8 +407,9 @@ def max_error_of_gains(gain_vector, trajectory: str = "sine", bulk_modulus=NOMIN
                        n_periods: int = 4, samples_per_period: int = 50, settings=SETTINGS):
     """Max tracking error [m] of the SP loop as a function of (k_p [1/s²], k_v [1/s],
     K [m²/(N·s)]), differentiable in forward mode (``jax.jacfwd``): the solve uses
-    ``diffrax.ForwardMode``. The max is over the saved samples, so its derivative is
-    that of the sample where |e| peaks."""
+    ``diffrax.ForwardMode``. The max is over the saved samples of the metric window
+    (the last ``n_periods // 2`` periods), so its derivative is that of the sample
+    where |e| peaks."""
     ref, period = reference(trajectory)
     kp, kv, kk = gain_vector[0], gain_vector[1], gain_vector[2]
     ctrl = singular_perturbation_controller(ref, kp, kv, kk)
@@ -362,7 +447,7 @@ def feasibility_margins(trajectory: str, controller: str = "singular_perturbatio
     "pressure_margin" (min distance of P_1, P_2 to P_R or P_S) [Pa],
     "stroke_use" (max |x_p|/(S/2)), "max_error" [m]}."""
     ref, period = reference(trajectory)
-    n_periods, spp = GRIDS[trajectory]
+    n_periods, spp, _ = GRIDS[trajectory]
     ts = tracking.time_grid(period, n_periods, spp)
     sys = system(ref, bulk_modulus, controller_for(controller, ref))
     res = simulate(sys, ts, settings)

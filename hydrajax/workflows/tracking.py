@@ -5,6 +5,17 @@ wraps one) whose controller follows a periodic reference x_d(t) with period T.
 Runs use a uniform save grid of ``samples_per_period`` points per period over
 ``n_periods`` periods (:func:`time_grid`).
 
+Metric window. Every per-run number is taken over the *metric window*, the
+last ``window_periods`` whole periods of the run (samples
+[(n_periods − window_periods)·N, n_periods·N), the final sample excluded) —
+the same window, sample for sample, as the sweep engine's ``time.metric_periods``,
+so that a β sweep run here and the same sweep run by ``hydrajax run`` give the
+same numbers. The first periods, where the start-up transient lives, are left
+out; a slowly decaying free response near the stability boundary is not.
+:func:`window_metrics` is the one definition; the engine's metric kinds
+(``max_abs``, ``last_period_max_abs``, ``growth_per_period``,
+``fraction_at_limit``) compute the same quantities from the same samples.
+
 Stability verdict. Near the stability boundary the error grows or decays very
 slowly, so neither a threshold on the error nor a NaN decides it. For a loop
 forced by a T-periodic reference the error is e = e_per + e_free, a T-periodic
@@ -12,21 +23,23 @@ forced part plus the free response. The period difference
 Δ_k(t) = e(t + kT) − e(t + (k−1)T) removes e_per exactly (for a linear loop,
 and to first order otherwise) and leaves the free response, whose envelope
 grows like exp(σ t). σ [1/s] is the least-squares slope of log RMS(Δ_k) against
-time over the last ``fit_fraction`` of the periods; the loop is *stable* when
-σ < 0 and the solve succeeded, *unstable* when σ >= 0 or when the solve stopped
-because the motion left the stroke, a pressure left its range or a state
-became non-finite (divergence detected by the kernel's events) or when the
-spool command reached the valve's stroke ±L during the fitted periods (the free
-response grew until the valve saturated: the oscillation is then bounded by
-the saturation, not by the loop, and the period difference no longer measures
-it), and *undetermined* when the solver itself gave up. Periods whose RMS(Δ_k)
-is below the noise floor — the largest of ``noise_floor`` [m],
-``relative_noise_floor``·max|e| and ``motion_noise_floor``·max|x_p|: integration
-noise — are left out of the fit; if fewer than three remain the free response
-has died out: σ = −∞, stable. The relative floors must sit well above the
-solver's relative error (defaults 1e-4 and 1e-6 against rtol = 1e-8): a loop
-that tracks almost exactly has an error made of integration noise, whose
-period differences do not decay.
+time over the period differences inside the metric window (:func:`window_growth`).
+The loop is *stable* when σ < 0, the solve succeeded and the spool command
+stayed inside ±L over the window; *unstable* when σ >= 0, when the solve
+stopped because the motion left the stroke, a pressure left its range or a
+state became non-finite (divergence detected by the kernel's events), or when
+the spool command reached the valve's stroke ±L in the window (a free response
+that grew until the valve saturated is then bounded by the valve, not by the
+loop: the period differences stop growing and σ scatters about 0 with either
+sign, so decay cannot be certified); *undetermined* when the solver itself gave
+up. Periods whose RMS(Δ_k) is below the noise floor — the largest of
+1e-12 m, 1e-4·max|e| and 1e-6·max|x_d| over the window (:data:`NOISE_FLOORS`):
+integration noise — are left
+out of the fit; if fewer than two remain the free response has died out:
+σ = −∞, stable. The relative floors must sit well above the solver's relative
+error (defaults 1e-4 and 1e-6 against rtol = 1e-8): a loop that tracks almost
+exactly has an error made of integration noise, whose period differences do
+not decay.
 """
 
 from __future__ import annotations
@@ -54,6 +67,10 @@ class Verdict(enum.IntEnum):
 #: Statuses that mean the motion diverged (the kernel stopped it).
 DIVERGED = (Status.OUT_OF_STROKE, Status.PRESSURE_OUT_OF_RANGE, Status.NON_FINITE)
 
+#: Default noise floors of :func:`window_growth`: absolute [m], relative to
+#: max|e| [-], relative to max|x_d| [-].
+NOISE_FLOORS = (1e-12, 1e-4, 1e-6)
+
 
 def time_grid(period, n_periods: int, samples_per_period: int):
     """Save times 0, T/N, …, n_periods·T [s] (n_periods·N + 1 points)."""
@@ -61,87 +78,118 @@ def time_grid(period, n_periods: int, samples_per_period: int):
         raise ValueError(f"time_grid(n_periods={n_periods}, samples_per_period="
                          f"{samples_per_period}): need n_periods >= 4 and "
                          "samples_per_period >= 8")
-    return jnp.linspace(0.0, n_periods * period, n_periods * samples_per_period + 1)
+    n = n_periods * samples_per_period + 1
+    # the same arithmetic as the sweep engine's grid: t_i = i / (N f), f = 1/T
+    return jnp.arange(n, dtype=float) / (samples_per_period * (1.0 / period))
 
 
-def growth_rate(error, period, samples_per_period: int, fit_fraction=0.5, noise_floor=1e-10):
-    """σ [1/s], the growth rate of the free response in ``error`` (see module doc).
+def window_slice(n_periods: int, samples_per_period: int, window_periods: int) -> slice:
+    """Indices of the metric window on :func:`time_grid` (see module doc)."""
+    if not 2 <= window_periods <= n_periods:
+        raise ValueError(f"window_slice(window_periods={window_periods}): need "
+                         f"2 <= window_periods <= n_periods = {n_periods}")
+    end = n_periods * samples_per_period
+    return slice(end - window_periods * samples_per_period, end)
+
+
+def window_growth(error, reference, window_periods: int, period=1.0,
+                  noise_floors=NOISE_FLOORS):
+    """σ, the growth rate of the free response in ``error`` [1/(unit of period)].
 
     Args:
-        error: e on :func:`time_grid` [m], shape (n_periods·N + 1,).
-        period: T [s].
-        samples_per_period: N (static).
-        fit_fraction: share of the last periods used in the fit (0, 1].
-        noise_floor: RMS(Δ_k) below which a period is integration noise [m].
+        error: e over the metric window [m], shape (window_periods·N,), whole periods.
+        reference: x_d over the same samples [m] (sets the motion noise floor).
+        window_periods: whole periods in the window (static).
+        period: T, in the unit σ is wanted per (1.0: σT per period).
+        noise_floors: (absolute [m], relative to max|e|, relative to max|x_d|).
     """
-    n = samples_per_period
-    per = error[1:].reshape(-1, n)  # (n_periods, N)
-    n_periods = per.shape[0]
-    rms = jnp.sqrt(jnp.mean((per[1:] - per[:-1]) ** 2, axis=1))  # k = 1 … n_periods−1
-    k = jnp.arange(1, n_periods)
-    start = n_periods - max(3, int(round(fit_fraction * (n_periods - 1))))
-    use = (k >= start) & (rms > noise_floor) & jnp.isfinite(rms)
+    per = error.reshape(window_periods, -1)
+    rms = jnp.sqrt(jnp.mean((per[1:] - per[:-1]) ** 2, axis=1))  # k = 1 … M − 1
+    absolute, relative, motion = noise_floors
+    floor = jnp.maximum(jnp.maximum(absolute, relative * jnp.max(jnp.abs(error))),
+                        motion * jnp.max(jnp.abs(reference)))
+    use = (rms > floor) & jnp.isfinite(rms)
     w = use.astype(float)
-    tk = k * period
+    tk = jnp.arange(1, window_periods) * period
     logr = jnp.log(jnp.where(use, rms, 1.0))
     count = jnp.sum(w)
     t_mean = jnp.sum(w * tk) / jnp.maximum(count, 1.0)
     l_mean = jnp.sum(w * logr) / jnp.maximum(count, 1.0)
     slope = (jnp.sum(w * (tk - t_mean) * (logr - l_mean))
              / jnp.maximum(jnp.sum(w * (tk - t_mean) ** 2), 1e-300))
-    return jnp.where(count >= 3, slope, -jnp.inf)
+    return jnp.where(count >= 2, slope, -jnp.inf)
 
 
-def verdict(status, sigma, saturated=False):
-    """:class:`Verdict` code from the solve status, the growth rate σ and whether
-    the spool saturated during the fitted periods."""
-    diverged = jnp.asarray(saturated)
+def fraction_at_limit(signal, limit):
+    """Share of the samples of ``signal`` with |signal| >= ``limit`` [-]."""
+    return jnp.mean((jnp.abs(signal) >= limit).astype(float))
+
+
+def window_metrics(error, reference, spool, window_periods: int, period, spool_stroke,
+                   noise_floors=NOISE_FLOORS):
+    """The per-run numbers over the metric window (one definition, see module doc).
+
+    Args:
+        error, reference, spool: e [m], x_d [m] and the commanded spool x_v [m]
+            over the window, shape (window_periods·N,).
+        window_periods: whole periods in the window; period: T [s].
+        spool_stroke: L [m]; the valve saturates where |x_v| >= L.
+    Returns {"max_error" [m], "ss_error" (max |e| over the last period) [m],
+    "growth_rate" σ [1/s], "saturation_fraction" (share of the window with the
+    commanded spool at or beyond ±L) [-]}."""
+    per = error.reshape(window_periods, -1)
+    return {
+        "max_error": jnp.max(jnp.abs(error)),
+        "ss_error": jnp.max(jnp.abs(per[-1])),
+        "growth_rate": window_growth(error, reference, window_periods, period, noise_floors),
+        "saturation_fraction": fraction_at_limit(spool, spool_stroke),
+    }
+
+
+def verdict(status, sigma, saturation_fraction=0.0):
+    """:class:`Verdict` code from the solve status, the growth rate σ and the share of
+    the metric window with the spool command at ±L (any saturation: unstable)."""
+    saturated = jnp.asarray(saturation_fraction) > 0
+    diverged = jnp.zeros(jnp.shape(status), bool)
     for s in DIVERGED:
         diverged = diverged | (status == s)
     ok = status == Status.SUCCESS
-    stable = ok & (sigma < 0) & ~diverged
-    unstable = diverged | (ok & ~(sigma < 0))
+    stable = ok & (sigma < 0) & ~saturated
+    unstable = diverged | (ok & (~(sigma < 0) | saturated))
     return jnp.where(stable, Verdict.STABLE,
                      jnp.where(unstable, Verdict.UNSTABLE, Verdict.UNDETERMINED))
 
 
 def tracking_metrics(system, reference, period, n_periods: int, samples_per_period: int,
-                     settings: SolverSettings, spool_stroke, noise_floor=1e-12,
-                     relative_noise_floor=1e-4, motion_noise_floor=1e-6, fit_fraction=0.5,
-                     adjoint=None):
+                     settings: SolverSettings, spool_stroke, window_periods: int | None = None,
+                     noise_floors=NOISE_FLOORS, adjoint=None):
     """Simulate one closed loop and summarise its tracking (jit/vmap friendly).
 
-    Returns a dict of scalars: ``max_error`` (max |e| over the run) [m],
-    ``ss_error`` (max |e| over the last period) [m], ``growth_rate`` σ [1/s],
-    ``verdict`` (:class:`Verdict`), ``status`` (:class:`Status`),
-    ``saturation_fraction`` (share of saved samples with |x_v| >= L) [-],
-    ``num_steps``; plus ``ts``, ``error`` and ``x_v`` time series.
-    Metrics of a run that stopped early are computed over the reached part."""
+    Returns a dict of scalars over the metric window of the last ``window_periods``
+    periods (default n_periods // 2; :func:`window_metrics`): ``max_error`` [m],
+    ``ss_error`` [m], ``growth_rate`` σ [1/s], ``saturation_fraction`` [-] — NaN
+    when the solve did not succeed, as in the sweep engine — plus ``verdict``
+    (:class:`Verdict`), ``status`` (:class:`Status`), ``max_error_run`` (max |e|
+    over the whole reached run, start-up included) [m], ``num_steps``; and the
+    ``ts``, ``error`` and ``x_v`` time series."""
+    if window_periods is None:
+        window_periods = n_periods // 2
     ts = time_grid(period, n_periods, samples_per_period)
     res = simulate(system, ts, settings, adjoint=adjoint)
     xd = jax.vmap(reference)(ts)
     e = res.states[:, 0] - xd
-    reached = jnp.isfinite(e)
-    abs_e = jnp.where(reached, jnp.abs(e), 0.0)
-    last = ts >= ts[-1] - period
-    x_max = jnp.max(jnp.where(reached, jnp.abs(res.states[:, 0]), 0.0))
-    floor = jnp.maximum(jnp.maximum(noise_floor, relative_noise_floor * jnp.max(abs_e)),
-                        motion_noise_floor * x_max)
-    sigma = growth_rate(e, period, samples_per_period, fit_fraction, floor)
     xv = res.outputs["x_v"]
-    at_limit = reached & (jnp.abs(xv) >= spool_stroke)
-    sat = jnp.sum(at_limit) / jnp.maximum(jnp.sum(reached), 1)
-    n_fit = max(3, int(round(fit_fraction * (n_periods - 1))))
-    fitted = ts >= ts[-1] - n_fit * period
-    saturated_late = jnp.any(at_limit & fitted)
+    win = window_slice(n_periods, samples_per_period, window_periods)
+    ok = res.status == Status.SUCCESS
+    m = window_metrics(e[win], xd[win], xv[win], window_periods, period, spool_stroke,
+                       noise_floors)
+    m = {k: jnp.where(ok, v, jnp.nan) for k, v in m.items()}
+    reached = jnp.isfinite(e)
     return {
-        "max_error": jnp.max(abs_e),
-        "ss_error": jnp.where(res.status == Status.SUCCESS, jnp.max(jnp.where(last, abs_e, 0.0)),
-                              jnp.inf),
-        "growth_rate": sigma,
-        "verdict": verdict(res.status, sigma, saturated_late),
+        **m,
+        "verdict": verdict(res.status, m["growth_rate"], m["saturation_fraction"]),
         "status": res.status,
-        "saturation_fraction": sat,
+        "max_error_run": jnp.max(jnp.where(reached, jnp.abs(e), 0.0)),
         "num_steps": res.num_steps,
         "ts": ts,
         "error": e,
@@ -160,12 +208,17 @@ def with_bulk_modulus(system, bulk_modulus):
 def make_runner(system, reference, period, n_periods: int, samples_per_period: int,
                 settings: SolverSettings, spool_stroke, **options):
     """A compiled function β [Pa] -> :func:`tracking_metrics` dict (vmappable over β).
-    ``options`` go to :func:`tracking_metrics` (noise floors, fit fraction)."""
+    ``options`` go to :func:`tracking_metrics` (window periods, noise floors)."""
 
     @eqx.filter_jit
-    def run(beta):
+    def compiled(beta):
         return tracking_metrics(with_bulk_modulus(system, beta), reference, period, n_periods,
                                 samples_per_period, settings, spool_stroke, **options)
+
+    def run(beta):
+        # one dtype for every caller (a Python float is weakly typed, a NumPy float is
+        # not; either would otherwise compile its own copy)
+        return compiled(jnp.asarray(beta, float))
 
     return run
 
@@ -217,10 +270,17 @@ def bisect_marginal(run, beta_unstable, beta_stable, rtol=1e-3, max_iter=60):
     return float(np.sqrt(lo * hi)), (lo, hi), history
 
 
+def robust_mask(verdicts, max_errors, error_bound):
+    """The one definition of a *robust* scenario: verdict STABLE (which excludes
+    divergence and spool saturation in the metric window) and max error over the
+    window <= ``error_bound`` [m]."""
+    return (np.asarray(verdicts) == Verdict.STABLE) & (np.asarray(max_errors) <= error_bound)
+
+
 def robust_range(ratios, verdicts, max_errors, error_bound):
-    """The largest contiguous run of grid points with a stable verdict and
-    max error < ``error_bound``, as (lo, hi) of ``ratios``; None if there is none."""
-    good = (np.asarray(verdicts) == Verdict.STABLE) & (np.asarray(max_errors) < error_bound)
+    """The largest contiguous run of grid points that are robust (:func:`robust_mask`),
+    as (lo, hi) of ``ratios``; None if there is none."""
+    good = robust_mask(verdicts, max_errors, error_bound)
     best, start = None, None
     for i, g in enumerate(list(good) + [False]):
         if g and start is None:

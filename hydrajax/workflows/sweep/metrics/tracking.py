@@ -1,16 +1,17 @@
-"""Tracking metrics: the last-period error and the free-response growth rate."""
+"""Tracking metrics: the last-period error and the free-response growth rate
+(the definitions of :mod:`hydrajax.workflows.tracking`)."""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 import pydantic
 
-from ...tracking import growth_rate
+from ...tracking import window_growth
 from .base import AbstractMetric, MetricOptions, register_metric
 
 
 class WindowPeriodsOptions(MetricOptions):
-    """Options of ``last_period_max_abs`` and ``growth_per_period``.
+    """Options of ``last_period_max_abs`` (and, with a bound, ``growth_per_period``).
 
     Attributes:
         model: the model whose output is read.
@@ -50,14 +51,22 @@ class LastPeriodMaxAbs(AbstractMetric):
         return f"max |{opts.output}| of {opts.model} over the last period"
 
 
+class GrowthOptions(WindowPeriodsOptions):
+    """Options of ``growth_per_period``: as :class:`WindowPeriodsOptions`, with at
+    least three window periods (two period differences to fit)."""
+
+    window_periods: int = pydantic.Field(ge=3)
+
+
 @register_metric("growth_per_period")
 class GrowthPerPeriod(AbstractMetric):
-    """σT: log growth per period of the free response in the error, from period
-    differences over the window (:func:`hydrajax.workflows.tracking.growth_rate`,
-    fit over the last half of the window, noise floor 1e-4·max|e| and 1e-6·max|x_d|).
-    Negative: stable; −inf: the free response decayed below the noise floor."""
+    """σT: log growth per period of the free response in the error, from the period
+    differences inside the window (:func:`hydrajax.workflows.tracking.window_growth`,
+    noise floor max(1e-12 m, 1e-4·max|e|, 1e-6·max|x_d|)). Negative: decaying;
+    −inf: the free response decayed below the noise floor. Needs at least three
+    window periods (two period differences)."""
 
-    options = WindowPeriodsOptions
+    options = GrowthOptions
 
     def unit(self, opts, output_units):
         return "1"
@@ -68,11 +77,8 @@ class GrowthPerPeriod(AbstractMetric):
     def __call__(self, opts, signals):
         e = signals[(opts.model, opts.output)]
         xd = signals[(opts.model, "reference")]
-        n = e.shape[0] // opts.window_periods
         _per_period(e, opts.window_periods)
-        floor = jnp.maximum(1e-4 * jnp.max(jnp.abs(e)), 1e-6 * jnp.max(jnp.abs(xd)))
-        # growth_rate expects one leading sample before whole periods
-        return growth_rate(jnp.concatenate([e[:1], e]), 1.0, n, 0.5, floor)
+        return window_growth(e, xd, opts.window_periods, 1.0)
 
     def describe(self, opts):
         return f"growth per period of the free response in {opts.output} of {opts.model}"
