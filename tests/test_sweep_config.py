@@ -213,6 +213,31 @@ def test_default_config_is_valid():
     assert p["input.amplitude"] == pytest.approx(1.5 * p["valve.spool_stroke"])
 
 
+CH5 = ROOT / "sweeps" / "ch5_bulk_modulus.toml"
+
+
+def test_models_option_keeps_what_reads_the_named_models():
+    full = load_config(CH5)
+    cut = load_config(CH5, models=["sp"])
+    assert [m.name for m in full.spec.models] == ["sp", "fl", "pid"]
+    assert [m.name for m in cut.spec.models] == ["sp"]
+    kept = {m.name for m in cut.spec.metrics}
+    assert kept == {m.name for m in full.spec.metrics if m.name.endswith("_sp")}
+    assert kept  # the SP metrics stay
+    for fig in cut.config.outputs.figures:
+        if fig.kind == "metrics":
+            assert fig.metrics and set(fig.metrics) <= kept
+    assert set(cut.config.summary.headline) == set(full.config.summary.headline) & kept
+    assert cut.spec.axes == full.spec.axes
+
+
+def test_models_option_unknown_name():
+    with pytest.raises(ConfigError) as info:
+        load_config(CH5, models=["sp", "lqr"])
+    assert str(info.value) == (f"{CH5}: models: --models sp,lqr: expected names of [models] "
+                               "entries, some of: sp, fl, pid")
+
+
 def test_dry_run(capsys):
     assert main(["run", str(TINY), "--dry-run", "--chunk-size", "3"]) == 0
     out = capsys.readouterr().out

@@ -21,7 +21,7 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n", 1)[1] if __doc__ else None)
     p.add_argument("config", type=Path, help="sweep configuration file (e.g. sweeps/default.toml)")
     p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: results/<config stem>, or results/<stem>-smoke)")
+                   help="output folder (default: results/<config stem>[-<models>][-smoke])")
     p.add_argument("--dry-run", action="store_true",
                    help="validate and print the expanded grid (axes, scenarios, memory); run nothing")
     p.add_argument("--chunk-size", type=int, default=None,
@@ -37,6 +37,9 @@ def register(subparsers) -> None:
                         "needs the ray extra: pip install hydrajax[ray]")
     p.add_argument("--retries", type=int, default=3,
                    help="with --ray: retries of a chunk whose worker died (default 3)")
+    p.add_argument("--models", default=None, metavar="NAMES",
+                   help="comma-separated [models] entries to run (default: all); metrics, "
+                        "figures and headline entries of the others are left out")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.add_argument("--list-parameters", action="store_true",
                    help="print the parameters the config's models read (path, SI unit, default) and exit")
@@ -110,7 +113,8 @@ def run(args) -> int:
     from .config import ConfigError, load_config
 
     try:
-        loaded = load_config(args.config, smoke=args.smoke)
+        models = None if args.models is None else [m.strip() for m in args.models.split(",")]
+        loaded = load_config(args.config, smoke=args.smoke, models=models)
         plan = plan_sweep(loaded.spec, chunk_size=args.chunk_size, devices=args.devices)
     except ConfigError as err:
         print(f"error: invalid configuration\n{err}", file=sys.stderr)
@@ -130,7 +134,8 @@ def run(args) -> int:
     if args.dry_run:
         print(plan.describe())
         return 0
-    out = args.out or Path("results") / (args.config.stem + ("-smoke" if args.smoke else ""))
+    stem = args.config.stem + ("" if models is None else "-" + "-".join(models))
+    out = args.out or Path("results") / (stem + ("-smoke" if args.smoke else ""))
     print(plan.describe(), file=sys.stderr)
     print(f"[hydrajax run] compiling ({plan.chunk_size} scenarios per call) ...", file=sys.stderr,
           flush=True)

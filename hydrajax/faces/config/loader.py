@@ -56,11 +56,14 @@ class _Errors:
             raise ConfigError("\n".join(self.lines))
 
 
-def load_config(path: str | Path, *, smoke: bool = False) -> LoadedConfig:
+def load_config(path: str | Path, *, smoke: bool = False,
+                models: list[str] | None = None) -> LoadedConfig:
     """Read, validate and convert a sweep configuration.
 
     With ``smoke=True`` every axis is cut to its first and last entries and the
-    ``[smoke]`` time overrides apply (a quick end-to-end check of a config)."""
+    ``[smoke]`` time overrides apply (a quick end-to-end check of a config).
+    ``models`` keeps only those ``[models]`` entries, with the metrics,
+    sensitivities, figures and headline entries that read them."""
     path = Path(path)
     errors = _Errors(str(path))
     try:
@@ -71,6 +74,8 @@ def load_config(path: str | Path, *, smoke: bool = False) -> LoadedConfig:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{path}: not valid TOML ({err})") from None
+    if models is not None:
+        raw = _select_models(raw, models, errors)
     try:
         cfg = SweepConfig.model_validate(raw)
     except pydantic.ValidationError as err:
@@ -88,6 +93,37 @@ def load_config(path: str | Path, *, smoke: bool = False) -> LoadedConfig:
     spec = _to_spec(cfg, path, text, errors, smoke)
     errors.raise_if_any()
     return LoadedConfig(path, spec, cfg)
+
+
+def _select_models(raw: dict, models: list[str], errors: _Errors) -> dict:
+    """``raw`` with only the named models and what reads them (metrics, their
+    sensitivities, figure lines, headline entries); a figure left with no metric goes."""
+    defined = list(raw.get("models", {}))
+    unknown = [m for m in models if m not in defined]
+    if unknown or not models:
+        errors.add("models", f"--models {','.join(models)!s}: expected names of [models] entries, "
+                             f"some of: {', '.join(defined)}")
+        errors.raise_if_any()
+    out = dict(raw)
+    out["models"] = {k: v for k, v in raw["models"].items() if k in models}
+    metrics = {k: v for k, v in raw.get("metrics", {}).items()
+               if not isinstance(v, dict) or v.get("model", models[0]) in models}
+    out["metrics"] = metrics
+    out["sensitivities"] = [s for s in raw.get("sensitivities", [])
+                            if not isinstance(s, dict) or s.get("metric") in metrics]
+    if "outputs" in raw:
+        figures = []
+        for fig in raw["outputs"].get("figures", []):
+            if isinstance(fig, dict) and isinstance(fig.get("metrics"), list):
+                fig = {**fig, "metrics": [m for m in fig["metrics"] if m in metrics]}
+                if not fig["metrics"]:
+                    continue
+            figures.append(fig)
+        out["outputs"] = {**raw["outputs"], "figures": figures}
+    if isinstance(raw.get("summary"), dict) and isinstance(raw["summary"].get("headline"), list):
+        out["summary"] = {**raw["summary"],
+                          "headline": [h for h in raw["summary"]["headline"] if h in metrics]}
+    return out
 
 
 def _parameter_table(cfg: SweepConfig, errors: _Errors):
