@@ -5,14 +5,19 @@ the bench curves it names, fits the Chapter 4 leakage model to all curves
 together and writes ``DIR/model.toml`` (parameters, uncertainties, misfit,
 closed-form estimate, data provenance), ``DIR/summary.json`` and figures.
 Relative data folders are resolved against the current directory; ``--data``
-overrides the folder. Exit codes: 0 done (also when the fit did not converge:
-the model file says so), 2 invalid configuration or data.
+overrides the folder. A configuration with ``kind = "actuator"`` (e.g.
+``sweeps/fit_actuator.toml``) fits the grey-box actuator model to a sampled
+record instead (see ``hydrajax.faces.actuator_cmd``; ``--data`` overrides its
+file). Exit codes: 0 done (also when the fit did not converge: the model file
+says so), 2 invalid configuration or data.
 
 ``predict`` evaluates a fitted valve model at the currents of an input file (a
 bench export or a CSV whose header names the unit, e.g. ``I [A]`` or
 ``Current (mA)``) and writes a CSV that keeps the input columns, in file order,
 and adds ``Q_S [m^3/s]`` (internal leakage, ports blocked) and ``P_L [Pa]``
-(load pressure, ports blocked) at the model's supply pressure.
+(load pressure, ports blocked) at the model's supply pressure. For a fitted
+actuator model, the input CSV has columns ``k`` and ``u`` and the output adds
+the simulated ``p`` (from rest at the first row).
 """
 
 from __future__ import annotations
@@ -42,7 +47,8 @@ def register(subparsers) -> None:
                               description=doc[1])
     p.add_argument("config", type=Path, help="fit configuration (e.g. sweeps/fit_servovalve_bench.toml)")
     p.add_argument("--out", type=Path, required=True, help="output folder (model.toml goes here)")
-    p.add_argument("--data", type=Path, default=None, help="data folder (overrides [data] folder)")
+    p.add_argument("--data", type=Path, default=None,
+                   help="data folder or file (overrides [data] folder or [data] file)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run_fit)
     q = subparsers.add_parser("predict", help="evaluate a fitted model on new inputs",
@@ -135,8 +141,11 @@ def load_fit_config(path: Path, data_override: Path | None = None) -> dict:
 def run_fit(args) -> int:
     from ..io import BenchFormatError, read_bench_curve
     from .._checks import ParameterError
+    from .actuator_cmd import is_actuator_config, run_actuator_fit
 
     try:
+        if is_actuator_config(_read_toml(args.config)):  # kind = "actuator"
+            return run_actuator_fit(args)
         cfg = load_fit_config(args.config, args.data)
         if not cfg["folder"].is_dir():
             raise ConfigError(f"{args.config}: data folder {cfg['folder']} does not exist "
@@ -346,10 +355,13 @@ def _read_input(path: Path, column: str | None):
 def run_predict(args) -> int:
     from ..io import BenchFormatError
     from .._checks import ParameterError
+    from .actuator_cmd import is_actuator_model, run_actuator_predict
     from .diagnose_cmd import is_diagnosed_model, run_predict_diagnosed
 
     if is_diagnosed_model(args.model):  # written by `hydrajax diagnose`
         return run_predict_diagnosed(args)
+    if is_actuator_model(args.model):  # a fitted actuator model: simulate the input file
+        return run_actuator_predict(args)
     try:
         valve, supply = read_model_file(args.model)
         header, rows, x = _read_input(args.input, args.column)

@@ -1,0 +1,235 @@
+"""Grey-box valve–chamber–load model in scaled units, for records without units or sampling interval.
+
+Physics (SI, before scaling): a critically centred valve feeds the actuator
+chamber(s) of a load; with the load pressure P (the chamber pressure of a
+single-acting actuator, or P_1 − P_2 of a symmetric double-acting one),
+
+    Q = K x_v √(P_S − sgn(x_v) P)                   (orifice law, eqs. 2.1/3.2:
+                                                     supply land for x_v > 0,
+                                                     return land for x_v < 0)
+    (V/β) dP/dt = Q − A ẋ − C_l P                   (chamber continuity, 2.6–2.7)
+    m ẍ = A P − b ẋ − k x − μ sgn(ẋ)                (load, 2.9 and 5.12a)
+
+When the record gives neither units nor a sampling interval Δt, only groups of
+these parameters can be identified. With the time τ counted in samples
+(t = Δt·τ), the measured output p = P/c_p + p_0 (unknown output scale c_p
+and offset p_0), the input u with x_v ∝ (u − u_0) (unknown input scale and
+offset), and the velocity scaled so that both couplings of the hydraulic
+spring–mass pair carry the same rate, the model becomes, in output units,
+
+    dx/dτ = w
+    dw/dτ = ω (p − p_0) − 2ζω w − ω κ x − ω f_c tanh(w / w_ε)
+    dp/dτ = ω e^{γ (p − p_0)/p_s} [q − w − λ (p − p_0)]
+    q     = g_s d √max(1 − s(d)(p − p_0)/p_s, m),   s(d) = tanh(d/(|G| ε))
+    d     = G [Δu − δ tanh(Δu/(|δ| + ε))],  Δu = u(τ − τ_d) − u_0   (opening, lap δ)
+    g_s   = 1 + a s(d)                              (asymmetric orifice)
+
+with ω = Δt·A√(β/(mV)) the hydraulic natural frequency per sample [rad/sample],
+ζ = b/(2mω/Δt) the damping ratio, G the input gain (the flow gain, input scale
+and velocity scale in one number, output units per input unit; negative when
+the input is measured with the opposite sign), p_s the supply pressure in
+output units measured from p_0. The remaining parameters are the candidate
+effects of the baseline, each exactly off at 0: τ_d input delay (spool lag,
+transport delay), δ valve lap (deadzone), a asymmetric flow gain, f_c Coulomb
+friction, κ load stiffness (gravity or spring), λ chamber leakage, γ
+pressure-dependent stiffness (entrained air).
+
+The linearised baseline is the transfer function (output per input, about
+rest at u = u_0, p = p_0, p_s → ∞)
+
+    P(s)/U(s) = G ω (s + 2ζω) / (s² + 2ζω s + ω²),
+
+see :meth:`ActuatorBenchmarkSystem.linear_transfer_function`.
+
+The input is a C² cubic spline through the samples (knots at τ = 0, 1, …),
+and the simulation starts from rest at the first sample: x = 0 and the
+steady flow (dw/dτ = dp/dτ = 0) for the input held at its first value.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import Array, ArrayLike
+
+from .._checks import check, positive
+from ..components.inputs.cubic_spline import CubicSplineSignal
+from .base import AbstractSystem
+
+#: Names of the candidate-effect fields, each "off" at 0.
+#: Newton steps for the steady initial state (quadratic convergence from the
+#: linear solution; the residual is checked by the tests).
+INITIAL_NEWTON_STEPS = 12
+
+EFFECT_FIELDS = ("input_delay", "valve_lap", "flow_asymmetry", "coulomb_friction",
+                 "load_stiffness", "chamber_leakage", "air_stiffness")
+
+
+class ActuatorBenchmarkSystem(AbstractSystem):
+    """Valve + actuator chamber + load in scaled units (time in samples); see the module doc.
+
+    States (x, w, p): scaled position [output unit·sample], scaled velocity
+    [output unit] and the output pressure p [output unit].
+
+    Attributes:
+        input: u(τ), the input signal over τ [samples] (a cubic spline through the samples).
+        natural_frequency: ω [rad/sample], > 0.
+        damping_ratio: ζ [-], > 0.
+        input_gain: G [output unit / input unit], ≠ 0 (sign = sign of the static gain).
+        input_offset: u_0, the input at which the valve is closed [input unit].
+        output_offset: p_0, the output at rest [output unit].
+        supply_pressure: p_s [output unit], > 0, measured from p_0.
+        input_delay: τ_d [samples], >= 0 (0 = off).
+        valve_lap: δ [input unit]: overlap of the lands (δ > 0, a smooth deadzone of
+            width ≈ δ that shifts the opening by δ far from null) or underlap
+            (δ < 0, extra gain near null); 0 = off.
+        flow_asymmetry: a [-], |a| < 1, relative difference of the flow gain for
+            openings of the two signs (0 = off).
+        coulomb_friction: f_c [output unit], >= 0, Coulomb friction as a pressure (0 = off).
+        load_stiffness: κ [1/sample], spring or gravity stiffness of the load (0 = off).
+        chamber_leakage: λ [-], >= 0, leakage flow per unit pressure, relative to
+            the velocity coupling (0 = off).
+        air_stiffness: γ [-], stiffness ∝ exp(γ (p − p_0)/p_s) (entrained air; 0 = off).
+        sign_width: ε [input unit] of the smooth sign s(d) = tanh(d/(|G| ε)) in
+            the orifice law and of the lap, > 0 (regularisation).
+        velocity_width: w_ε [output unit] of the smoothed sign of the Coulomb
+            friction, > 0 (regularisation).
+        minimum_root: m [-] floor of the orifice root argument, > 0, reached only
+            when |p − p_0| exceeds p_s (regularisation).
+    """
+
+    input: CubicSplineSignal
+    natural_frequency: ArrayLike
+    damping_ratio: ArrayLike
+    input_gain: ArrayLike
+    input_offset: ArrayLike = 0.0
+    output_offset: ArrayLike = 0.0
+    supply_pressure: ArrayLike = 100.0
+    input_delay: ArrayLike = 0.0
+    valve_lap: ArrayLike = 0.0
+    flow_asymmetry: ArrayLike = 0.0
+    coulomb_friction: ArrayLike = 0.0
+    load_stiffness: ArrayLike = 0.0
+    chamber_leakage: ArrayLike = 0.0
+    air_stiffness: ArrayLike = 0.0
+    sign_width: ArrayLike = 1e-3
+    velocity_width: ArrayLike = 1e-2
+    minimum_root: ArrayLike = 1e-3
+
+    state_names: ClassVar[tuple[str, ...]] = ("x", "w", "p")
+    state_units: ClassVar[tuple[str, ...]] = ("output unit*sample", "output unit",
+                                              "output unit")
+    output_units: ClassVar[dict] = {"u": "input unit", "q": "output unit"}
+
+    def __check_init__(self):
+        name = "ActuatorBenchmarkSystem"
+        positive(name, "natural_frequency", self.natural_frequency, "rad/sample")
+        check(name, "natural_frequency", self.natural_frequency, "rad/sample",
+              lambda a: a < np.pi, "< π (below the Nyquist rate of the samples)")
+        positive(name, "damping_ratio", self.damping_ratio, "1")
+        check(name, "input_gain", self.input_gain, "output unit/input unit",
+              lambda a: a != 0, "nonzero")
+        check(name, "input_offset", self.input_offset, "input unit", lambda a: True, "real")
+        check(name, "output_offset", self.output_offset, "output unit", lambda a: True, "real")
+        positive(name, "supply_pressure", self.supply_pressure, "output unit")
+        check(name, "input_delay", self.input_delay, "sample", lambda a: a >= 0, ">= 0")
+        check(name, "valve_lap", self.valve_lap, "input unit", lambda a: True, "real")
+        check(name, "flow_asymmetry", self.flow_asymmetry, "1", lambda a: np.abs(a) < 1,
+              "in (-1, 1)")
+        check(name, "coulomb_friction", self.coulomb_friction, "output unit",
+              lambda a: a >= 0, ">= 0")
+        check(name, "load_stiffness", self.load_stiffness, "1/sample", lambda a: True, "real")
+        check(name, "chamber_leakage", self.chamber_leakage, "1", lambda a: a >= 0, ">= 0")
+        check(name, "air_stiffness", self.air_stiffness, "1", lambda a: True, "real")
+        positive(name, "sign_width", self.sign_width, "input unit")
+        positive(name, "velocity_width", self.velocity_width, "output unit")
+        positive(name, "minimum_root", self.minimum_root, "1")
+
+    @classmethod
+    def from_samples(cls, u: ArrayLike, times: ArrayLike | None = None,
+                     **parameters) -> ActuatorBenchmarkSystem:
+        """The system driven by the sampled input ``u`` (n,), knots at ``times``
+        [samples] (strictly increasing; default τ = 0, 1, …, n − 1)."""
+        u = np.asarray(u, float)
+        check("ActuatorBenchmarkSystem.from_samples", "u", u, "input unit",
+              lambda a: a.ndim == 1 and a.shape[0] >= 3, "a 1-D array of at least 3 samples")
+        times = np.arange(u.shape[0], dtype=float) if times is None else np.asarray(times, float)
+        spline = CubicSplineSignal.through(times, u)
+        return cls(spline, **parameters)
+
+    # --- pieces ------------------------------------------------------------------
+    def delayed_input(self, t):
+        """u(τ − τ_d), held at the first sample before the record starts [input unit]."""
+        t0 = self.input.knot_times[0]
+        return self.input(jnp.maximum(t - self.input_delay, t0))
+
+    def opening(self, t):
+        """d = G [Δu − δ tanh(Δu/(|δ| + ε))] [output unit]."""
+        du = self.delayed_input(t) - self.input_offset
+        lap = self.valve_lap
+        return self.input_gain * (du - lap * jnp.tanh(du / (jnp.abs(lap) + self.sign_width)))
+
+    def valve_flow(self, d, p):
+        """q(d, p) [output unit]: the orifice law with supply p_s (see module doc)."""
+        s = jnp.tanh(d / (self.sign_width * jnp.abs(self.input_gain)))
+        root = jnp.sqrt(jnp.maximum(1.0 - s * (p - self.output_offset) / self.supply_pressure,
+                                    self.minimum_root))
+        return (1.0 + self.flow_asymmetry * s) * d * root
+
+    # --- AbstractSystem ------------------------------------------------------------
+    def initial_state(self):
+        """Rest at the first sample: x = 0 and (w, p) in steady flow for the input
+        held at its first value (dw/dτ = dp/dτ = 0, solved by Newton's method,
+        :data:`INITIAL_NEWTON_STEPS` steps from the linear solution)."""
+        t0 = self.input.knot_times[0]
+        x0 = jnp.zeros(())
+
+        def rates(z):
+            return self.vector_field(t0, jnp.stack([x0, z[0], z[1]]))[1:]
+
+        def newton(_, z):
+            (a, b), (c, d) = jax.jacfwd(rates)(z)
+            r = rates(z)
+            det = a * d - b * c
+            return z - jnp.stack([d * r[0] - b * r[1], a * r[1] - c * r[0]]) / det
+
+        d0 = self.opening(t0)
+        z = jnp.stack([d0, self.output_offset + 2.0 * self.damping_ratio * d0])
+        z = jax.lax.fori_loop(0, INITIAL_NEWTON_STEPS, newton, z)
+        return jnp.stack([x0, z[0], z[1]])
+
+    def steady_residual(self):
+        """(dw/dτ, dp/dτ) at the initial state [output unit/sample] (should be ≈ 0)."""
+        return self.vector_field(self.input.knot_times[0], self.initial_state())[1:]
+
+    def vector_field(self, t, y):
+        x, w, p = y[0], y[1], y[2]
+        om, dp = self.natural_frequency, p - self.output_offset
+        q = self.valve_flow(self.opening(t), p)
+        dw = om * (dp - 2.0 * self.damping_ratio * w - self.load_stiffness * x
+                   - self.coulomb_friction * jnp.tanh(w / self.velocity_width))
+        stiff = jnp.exp(self.air_stiffness * dp / self.supply_pressure)
+        dpdt = om * stiff * (q - w - self.chamber_leakage * dp)
+        return jnp.stack([w, dw, dpdt])
+
+    def state_scale(self):
+        return jnp.ones(3)
+
+    def outputs(self, t, y):
+        return {"u": self.delayed_input(t), "q": self.valve_flow(self.opening(t), y[2])}
+
+    def out_of_stroke(self, y):
+        return jnp.asarray(False)
+
+    def pressure_out_of_range(self, y, margin):
+        return jnp.asarray(False)
+
+    # --- linearisation -------------------------------------------------------------
+    def linear_transfer_function(self, s: ArrayLike) -> Array:
+        """P(s)/U(s) of the baseline linearised about rest (effects off, p_s → ∞)."""
+        s = jnp.asarray(s)
+        om, z = self.natural_frequency, self.damping_ratio
+        return self.input_gain * om * (s + 2 * z * om) / (s**2 + 2 * z * om * s + om**2)

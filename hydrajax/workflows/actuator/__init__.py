@@ -1,0 +1,32 @@
+"""Grey-box fit of a sampled valve–chamber–load record (scaled units, time in samples).
+
+* :func:`read_actuator_record` — the CSV record (columns ``k``, ``u``, ``p``);
+* :data:`EFFECTS`, :func:`baseline_parameters`, :func:`build_system` — the
+  model of :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`
+  as a fit target;
+* :func:`run_study` — ARX reference, baseline fit, effect search (score test,
+  refit, BIC, confirmation window), final refit and free-simulation errors.
+
+See ``docs/fitting.md``.
+"""
+
+from .data import (
+    ActuatorRecord as ActuatorRecord,
+    RecordError as RecordError,
+    read_actuator_record as read_actuator_record,
+)
+from .model import (
+    EFFECTS as EFFECTS,
+    Effect as Effect,
+    baseline_parameters as baseline_parameters,
+    build_system as build_system,
+    parameter_values as parameter_values,
+    simulate_output as simulate_output,
+)
+from .study import (
+    ActuatorStudy as ActuatorStudy,
+    ActuatorStudySettings as ActuatorStudySettings,
+    run_study as run_study,
+    score_statistics as score_statistics,
+    spectral_peak as spectral_peak,
+)

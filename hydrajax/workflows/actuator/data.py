@@ -1,0 +1,114 @@
+"""Reading sampled actuator records: a CSV with columns ``k`` (sample index), ``u`` (input) and ``p`` (output).
+
+The header row names the columns (any order, extra columns are kept but not
+used). Numbers are plain decimals or numpy's ``repr`` form ``np.float64(1.5)``.
+``k`` must be strictly increasing; the model's time unit is one step of ``k``.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import re
+from pathlib import Path
+
+import numpy as np
+
+_NP_FLOAT = re.compile(r"^\s*np\.float(?:64|32)\((.*)\)\s*$")
+
+#: Fewest rows a record may have (the input spline needs three knots).
+MIN_ROWS = 3
+
+
+class RecordError(ValueError):
+    """A record file that cannot be used; the message names the file, line and column."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ActuatorRecord:
+    """A sampled record, rows in file order.
+
+    Attributes:
+        path: the file read.
+        sha256: hex digest of its bytes (provenance).
+        header: column names as in the file.
+        rows: the cells of every data row, as text (kept for the output of ``predict``).
+        k: sample index [samples], strictly increasing, (n,).
+        u: input [input unit], (n,).
+        p: output [output unit], (n,), or ``None`` when not read.
+    """
+
+    path: str
+    sha256: str
+    header: tuple[str, ...]
+    rows: tuple[tuple[str, ...], ...]
+    k: np.ndarray
+    u: np.ndarray
+    p: np.ndarray | None
+
+    @property
+    def times(self) -> np.ndarray:
+        """τ = k − k[0] [samples]: the model's time axis (rest at the first row)."""
+        return self.k - self.k[0]
+
+    def __len__(self):
+        return self.k.shape[0]
+
+
+def _number(text: str, path, line: int, column: str) -> float:
+    m = _NP_FLOAT.match(text)
+    body = m.group(1) if m else text
+    try:
+        value = float(body)
+    except ValueError:
+        raise RecordError(f"{path}, line {line}, column {column!r}: cannot read {text!r} "
+                          "as a number") from None
+    if not np.isfinite(value):
+        raise RecordError(f"{path}, line {line}, column {column!r}: {text!r} is not a finite "
+                          "number (NaN or infinite values are not accepted)")
+    return value
+
+
+def read_actuator_record(path, *, require_output: bool = True) -> ActuatorRecord:
+    """Read a record; ``require_output=False`` reads only ``k`` and ``u`` (``p`` is ``None``).
+
+    Raises:
+        RecordError: missing file or column, unreadable or non-finite number,
+            non-increasing ``k``, fewer than :data:`MIN_ROWS` rows.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise RecordError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise RecordError(f"{path}: is a folder; expected a CSV file with columns k, u, p") \
+            from None
+    table = list(csv.reader(raw.decode("utf-8-sig").splitlines()))
+    if not table or not any(c.strip() for c in table[0]):
+        raise RecordError(f"{path}: the file is empty; expected a header row 'k,u,p'")
+    header = tuple(c.strip() for c in table[0])
+    needed = ("k", "u", "p") if require_output else ("k", "u")
+    missing = [c for c in needed if c not in header]
+    if missing:
+        raise RecordError(f"{path}: missing column(s) {missing} in the header {list(header)}; "
+                          f"expected columns {list(needed)}")
+    body = [(i, r) for i, r in enumerate(table[1:], start=2) if any(c.strip() for c in r)]
+    if len(body) < MIN_ROWS:
+        raise RecordError(f"{path}: {len(body)} data row(s); at least {MIN_ROWS} are needed")
+    cols = {c: header.index(c) for c in needed}
+    values = {c: np.empty(len(body)) for c in cols}
+    for j, (line, row) in enumerate(body):
+        for c, i in cols.items():
+            if i >= len(row) or not row[i].strip():
+                raise RecordError(f"{path}, line {line}, column {c!r}: the cell is empty")
+            values[c][j] = _number(row[i], path, line, c)
+    k = values["k"]
+    bad = np.flatnonzero(np.diff(k) <= 0)
+    if bad.size:
+        j = int(bad[0]) + 1
+        raise RecordError(f"{path}, line {body[j][0]}, column 'k': k = {k[j]:g} after "
+                          f"k = {k[j - 1]:g}; k must be strictly increasing")
+    return ActuatorRecord(str(path), hashlib.sha256(raw).hexdigest(), header,
+                          tuple(tuple(r) for _, r in body), k, values["u"], values.get("p"))
