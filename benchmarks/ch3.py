@@ -61,10 +61,22 @@ def subset(sc, idx):
 
 
 def time_grid(frequency):
-    """(n_scenarios, PERIODS·PER_PERIOD + 1) save times [s]."""
+    """(n_scenarios, PERIODS·PER_PERIOD + 1) grid times [s], t = 0 to the end."""
     frequency = np.atleast_1d(frequency)
     u = np.linspace(0.0, PERIODS, PERIODS * PER_PERIOD + 1)
     return u[None, :] / frequency[:, None]
+
+
+#: Save only the metric window (the last METRIC_PERIODS periods) in the hydrajax
+#: runs; False saves the whole grid (dense saving, as before).
+SAVE_WINDOW_ONLY = True
+
+
+def save_grid(frequency):
+    """Save times [s] of the hydrajax runs: the metric window of ``time_grid``
+    (the same numbers), or the whole grid when ``SAVE_WINDOW_ONLY`` is False."""
+    ts = time_grid(frequency)
+    return ts[:, -(METRIC_PERIODS * PER_PERIOD + 1):] if SAVE_WINDOW_ONLY else ts
 
 
 def systems(sc):

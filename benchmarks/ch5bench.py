@@ -48,7 +48,9 @@ def run(ctx):
         out = jax.block_until_ready(compiled(betas))
         run_s = time.perf_counter() - t0
         total_batch += run_s
-        max_err = np.asarray(out["max_error"])
+        # the scipy check below takes max |e| over the whole run: compare it with
+        # the batch's whole-run figure (``max_error`` is over the metric window)
+        max_err = np.asarray(out["max_error_run"] if "max_error_run" in out else out["max_error"])
         status = np.asarray(out["status"])
         steps = np.asarray(out["num_steps"])
         verdict = np.asarray(out["verdict"])

@@ -43,7 +43,7 @@ def pair_metrics(full_stack, simple_stack, ts, solver_settings):
 
 def stacked(sc):
     full, simple = ch3.systems(sc)
-    return hj.stack(full), hj.stack(simple), jnp.asarray(ch3.time_grid(sc["frequency"]))
+    return hj.stack(full), hj.stack(simple), jnp.asarray(ch3.save_grid(sc["frequency"]))
 
 
 def block(x):

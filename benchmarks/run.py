@@ -7,7 +7,9 @@ the one-at-a-time loop), kernel (ns per right-hand-side evaluation against a
 numba Tsit5 floor), lockstep (vmap lockstep waste, unsorted and bucketed),
 scaling (10 → 1e5 scenarios, throughput and peak RSS, one subprocess per size),
 shard (1, 2, 4 forced host devices with shard_map), sweep (``hydrajax run
-sweeps/default.toml`` wall time), ch5 (Chapter 5 β sweep against scipy).
+sweeps/default.toml`` wall time), ray (the same run on a local Ray cluster
+against the plain run), fit (leakage multi-start fit, 256 starts, against a
+loop of single fits), ch5 (Chapter 5 β sweep against scipy).
 
 Every speedup is a ratio of timings taken in the same run; the raw timings
 sit beside it in the JSON, with the load average while the suite ran.
@@ -32,7 +34,8 @@ import numpy as np  # noqa: E402
 
 import ch3  # noqa: E402
 
-SECTIONS = ("ch3", "kernel", "lockstep", "levers", "saves", "scaling", "shard", "sweep", "ch5")
+SECTIONS = ("ch3", "kernel", "lockstep", "levers", "saves", "scaling", "shard", "sweep", "ray", "fit",
+            "ch5")
 #: Tsit5 is FSAL: six new right-hand-side evaluations per step (accepted or not).
 RHS_PER_STEP = 6
 
@@ -115,6 +118,7 @@ def run_ch3(ctx, out):
         "n_scenarios": n, "models": ["full", "simplified"],
         "sets": [s[0] for s in ctx.sets], "n_freq": ctx.n_freq,
         "periods": ch3.PERIODS, "points_per_period": ch3.PER_PERIOD,
+        "saved_points_per_lane": int(ts.shape[1]), "save_window_only": ch3.SAVE_WINDOW_ONLY,
         "rtol": ch3.RTOL, "atol": ch3.ATOL, "solver": "tsit5",
         "timings": timings,
         "all_success": bool(ok.all()),
@@ -152,7 +156,7 @@ def loop_baseline(sub, jr, st):
     # make every parameter an array so that one compile serves all scenarios.
     as_arrays = lambda s: jax.tree.map(lambda x: jnp.asarray(x) if isinstance(x, float) else x, s)  # noqa: E731
     full, simple = [as_arrays(s) for s in full], [as_arrays(s) for s in simple]
-    ts = ch3.time_grid(sub["frequency"])
+    ts = ch3.save_grid(sub["frequency"])
     t0 = now()
     jr.block(jr.single(full[0], ts[0], st))
     jr.block(jr.single(simple[0], ts[0], st))
@@ -303,7 +307,7 @@ def run_lockstep(ctx, out):
     order = np.argsort(sc["ratio"], kind="stable")
     sub_sc = ch3.subset(sc, order)
     full, _ = ch3.systems(sub_sc)
-    ts = ch3.time_grid(sub_sc["frequency"])
+    ts = ch3.save_grid(sub_sc["frequency"])
     st = jr.settings()
     import hydrajax as hj
 
@@ -381,9 +385,11 @@ def run_saves(ctx, out):
     keep = ch3.PER_PERIOD
     rows = []
     print("\n== cost of saved points under vmap (full model, 192 lanes)")
+    keep_window = ch3.SAVE_WINDOW_ONLY
     try:
-        for ppp in (200, 20, 2):
-            ch3.PER_PERIOD = ppp
+        # whole grid at 200, 20, 2 points per period; then the metric window only
+        for ppp, window in ((200, False), (20, False), (2, False), (200, True)):
+            ch3.PER_PERIOD, ch3.SAVE_WINDOW_ONLY = ppp, window
             full, _, ts = jr.stacked(sc)
             c = jr.batch.lower(full, ts, st).compile()
             jr.block(c(full, ts, st))
@@ -392,11 +398,13 @@ def run_saves(ctx, out):
             dt = now() - t0
             steps = np.asarray(r[1])
             ns = dt / (steps.max() * len(steps) * RHS_PER_STEP) * 1e9
-            rows.append({"save_points": int(ts.shape[1]), "run_s": dt, "lanes": len(steps),
-                         "max_steps": int(steps.max()), "ns_per_executed_lane_rhs": ns})
-            print(f"  {ts.shape[1]:>5} save points: {dt:.2f} s, {ns:.0f} ns per executed lane-RHS")
+            rows.append({"save_points": int(ts.shape[1]), "window_only": window, "run_s": dt,
+                         "lanes": len(steps), "max_steps": int(steps.max()),
+                         "steps_sum": int(steps.sum()), "ns_per_executed_lane_rhs": ns})
+            print(f"  {ts.shape[1]:>5} save points{' (window)' if window else ''}: {dt:.2f} s, "
+                  f"{ns:.0f} ns per executed lane-RHS, Σ steps {int(steps.sum())}")
     finally:
-        ch3.PER_PERIOD = keep
+        ch3.PER_PERIOD, ch3.SAVE_WINDOW_ONLY = keep, keep_window
     out["saves"] = rows
 
 
@@ -472,6 +480,18 @@ def run_sweep_cli(ctx, out):
                         "stderr_tail": p.stderr[-500:] if p.returncode else ""}
     print(f"\n== hydrajax run sweeps/default.toml: rc {p.returncode}, wall {wall:.1f} s, "
           f"engine {s and s.get('wall_time_s')}")
+
+
+def run_ray(ctx, out):
+    import raybench
+
+    raybench.run(ctx, out)
+
+
+def run_fit(ctx, out):
+    import fitbench
+
+    fitbench.run(ctx, out)
 
 
 def run_ch5(ctx, out):

@@ -51,7 +51,8 @@ def metric_fn(settings):
     (~10 ms) would cost more than solving it."""
     from hydrajax.kernel import simulate
 
-    u = np.linspace(0.0, ch3.PERIODS, ch3.PERIODS * ch3.PER_PERIOD + 1)
+    # save only the last period (the metric window; all of it for 1 period)
+    u = np.linspace(0.0, ch3.PERIODS, ch3.PERIODS * ch3.PER_PERIOD + 1)[-(ch3.PER_PERIOD + 1):]
 
     @eqx.filter_jit
     def run(template, p):

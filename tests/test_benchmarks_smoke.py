@@ -1,7 +1,8 @@
 """The benchmark suite still runs and writes its JSON (tiny grid; not a timing test).
 
-About 50 s of CPU: six XLA compilations (batched and single-scenario, full and
-simplified models, the scaling worker) and one numba compilation."""
+About 70 s of CPU: six XLA compilations (batched and single-scenario, full and
+simplified models, the scaling worker), one numba compilation and the two of
+the multi-start fit (vmapped and single)."""
 
 import json
 import math
@@ -22,7 +23,7 @@ def test_benchmark_smoke(tmp_path):
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     proc = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "run.py"), "--smoke", "--out", str(out),
-         "--only", "ch3", "kernel", "lockstep", "scaling"],
+         "--only", "ch3", "kernel", "lockstep", "scaling", "fit"],
         capture_output=True, text=True, cwd=ROOT, env=env, timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(out.read_text())
@@ -36,3 +37,8 @@ def test_benchmark_smoke(tmp_path):
         assert method["e_inf_within_1pct"], method["e_inf_max_rel_dev_vs_batch"]
     assert res["kernel"]["numba_e_inf_max_rel_dev_vs_batch"] < 0.01
     assert "raw" not in res and res["ch3"]["timings"]["run_full_s"] > 0
+    # the hydrajax runs save only the metric window (smoke: 1 period of 200 points)
+    assert res["ch3"]["save_window_only"] and res["ch3"]["saved_points_per_lane"] == 201
+    fit = res["fit"]
+    assert fit["loop_converged_both"] >= 1 and fit["estimates_max_rel_dev_many_vs_loop"] < 1e-6
+    assert math.isfinite(res["fit_multistart_speedup_vs_loop"])

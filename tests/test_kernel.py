@@ -144,3 +144,79 @@ def test_low_frequency_limit_full_equals_simplified(lap):
     qn, qs = full.outputs["Q_L"][last], simple.outputs["Q_L"][last]
     e_inf = float(jnp.max(jnp.abs(qn - qs)) / jnp.max(jnp.abs(qs)))
     assert e_inf < 0.01
+
+
+@pytest.mark.parametrize("lap", [0.1 * L, -0.1 * L])
+def test_incompressible_root_iterations_do_not_grow_under_vmap(lap):
+    # The stopping rule must read only the iteration's carry: a test that
+    # re-evaluated g(p) in the loop condition rounded differently from the body
+    # for some states, and under vmap those lanes ran to max_iterations (100) at
+    # every right-hand-side evaluation. Along the nominal trajectory both the
+    # per-state and the vmapped iteration counts stay small and agree.
+    from hydrajax.systems._monotone_root import bracketed_newton
+    from hydrajax.systems.incompressible import LOAD_PRESSURE_RTOL
+
+    f = 75.0
+    ts = jnp.linspace(0.0, 4 / f, 401)
+    base = simplified_system(f, lap=lap)
+    res = hj.simulate(base, ts, TIGHT)
+    assert res.status == hj.Status.SUCCESS
+    # parameters as arguments (traced), as in a batch of systems
+    pairs = [(base, t, y) for t, y in zip(ts, res.states)]
+
+    def iterations(system, t, y):
+        xv = system.controller.spool_position(t, y, system)
+        dp = system.supply.pressure_difference
+        leak = system.cylinder.leakage_coefficient
+
+        def g(p):
+            return system.valve.load_flow(xv, p, system.supply) - system.area * y[1] - leak * p
+
+        guess = jnp.clip(system._one_land_load_pressure(xv, y[1]), -dp, dp)
+        return bracketed_newton(g, -dp, dp, LOAD_PRESSURE_RTOL * dp, guess, 100)
+
+    batched = jax.jit(jax.vmap(iterations, in_axes=(None, 0, 0)))(base, ts, res.states)
+    one = jax.jit(iterations)
+    single = [one(*p) for p in pairs]
+    single_it = np.array([int(s[1]) for s in single])
+    np.testing.assert_array_equal(np.asarray(batched[1]), single_it)
+    assert single_it.max() <= 6
+    np.testing.assert_allclose(np.asarray(batched[0]), [float(s[0]) for s in single],
+                               rtol=0, atol=1e-12 * float(base.supply.pressure_difference))
+
+
+def test_python_float_parameters_do_not_recompile():
+    # Systems built from Python floats differ only in leaf values: one compilation
+    # serves them all (a Python float would be a compile-time constant to
+    # eqx.filter_jit, one compilation per value).
+    compiles = []
+
+    def listener(event, duration, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            compiles.append(event)
+
+    ts = jnp.linspace(0.0, 0.01, 11)
+    first = hj.simulate(full_system(61.0, mass=20.5), ts, TIGHT)  # compiles
+    assert first.status == hj.Status.SUCCESS  # (warms the eager helpers too)
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        for f, m in ((62.0, 21.0), (63.5, 19.0), (64.25, 22.5)):
+            res = hj.simulate(full_system(f, mass=m), ts, TIGHT, t0=0.0)
+            assert res.status == hj.Status.SUCCESS
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert compiles == []
+
+
+def test_saving_a_final_window_leaves_steps_and_values_unchanged():
+    # Save times are interpolated inside the solver's steps: saving only the last
+    # period gives the same steps and, there, the same numbers as saving all.
+    ts = jnp.linspace(0.0, 3 / F, 151)
+    systems = hj.stack([full_system(F), full_system(1.3 * F, lap=-0.1 * L)])
+    dense = simulate_batch(systems, ts, TIGHT)
+    window = simulate_batch(systems, ts[-51:], TIGHT)
+    np.testing.assert_array_equal(np.asarray(window.num_steps), np.asarray(dense.num_steps))
+    np.testing.assert_array_equal(np.asarray(window.status), np.asarray(dense.status))
+    np.testing.assert_array_equal(np.asarray(window.states), np.asarray(dense.states)[:, -51:])
+    np.testing.assert_array_equal(np.asarray(window.outputs["Q_L"]),
+                                  np.asarray(dense.outputs["Q_L"])[:, -51:])

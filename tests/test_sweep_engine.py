@@ -185,3 +185,33 @@ def test_sharded_equals_unsharded(unchunked, tmp_path):
         ds = xr.open_zarr(out / RESULTS).load()
         for name in ref.data_vars:
             np.testing.assert_array_equal(ds[name].values, ref[name].values, err_msg=f"{n} devices: {name}")
+
+
+def test_saving_only_the_metric_window_equals_saving_every_period(spec, chunked):
+    # The engine saves the last 2·metric_periods periods only. Against a dense
+    # solve of the same scenario on the whole grid (compiled on its own, outside
+    # vmap: its steps may differ at the rounding level, so the comparison is at
+    # the solver tolerance; the exact identity is tested in test_kernel.py).
+    from hydrajax.kernel import SolverSettings, simulate
+    from hydrajax.workflows.sweep.models import get_model
+
+    ds = chunked[2].dataset
+    t = spec.time
+    assert t.saved_points == 2 * t.metric_periods * t.points_per_period + 1 < t.n_points
+    s = spec.solver
+    settings = SolverSettings(s.name, s.rtol, s.atol, s.max_steps, s.dt0)
+    ppp, w = t.points_per_period, t.metric_periods * t.points_per_period
+    for i, lap in enumerate((1e-3, -1e-3)):
+        params = dict(spec.parameters, **{"valve.lap": lap, "input.frequency": 75.0})
+        res = simulate(get_model("valve_cylinder").build(params),
+                       jnp.arange(t.n_points, dtype=float) / (ppp * 75.0), settings)
+        q = np.asarray(res.outputs["Q_L"])
+        assert abs(int(res.num_steps) / int(ds["num_steps_full"].values[i, 1]) - 1) < 0.02
+        scale = np.max(np.abs(q))
+        np.testing.assert_allclose(ds["Q_L_full"].values[i, 1], q[-(ppp + 1):], rtol=0,
+                                   atol=1e-6 * scale)
+        last, before = q[-1 - w:-1], q[-1 - 2 * w:-1 - w]
+        rms, rms_before = np.sqrt(np.mean(last**2)), np.sqrt(np.mean(before**2))
+        np.testing.assert_allclose(ds["q_rms"].values[i, 1], rms, rtol=1e-6)
+        np.testing.assert_allclose(ds["periodicity_q_rms"].values[i, 1],
+                                   abs(rms - rms_before) / rms, rtol=0.05, atol=1e-7)

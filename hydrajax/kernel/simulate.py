@@ -75,7 +75,11 @@ def default_adjoint(settings: SolverSettings):
     return diffrax.RecursiveCheckpointAdjoint(checkpoints=settings.max_steps)
 
 
-@eqx.filter_jit
+def _floats_as_arrays(tree):
+    """Python-float leaves as 0-d float arrays (other leaves unchanged)."""
+    return jax.tree.map(lambda x: jnp.asarray(x, float) if type(x) is float else x, tree)
+
+
 def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
              pressure_margin=None, adjoint=None) -> SimulationResult:
     """Integrate ``system`` from ``t0`` to ``ts[-1]`` and save at ``ts``.
@@ -97,7 +101,22 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
         pressure_margin: [Pa].
         adjoint: diffrax adjoint (e.g. ``diffrax.ForwardMode()`` for forward-mode
             Jacobians); default :func:`default_adjoint`.
+
+    Compiled once per structure and shapes: parameters given as Python floats
+    (in ``system``, ``settings``, ``t0``, ``pressure_margin``) are passed as
+    arrays, so a loop over scenarios that differ only in parameter values reuses
+    one compilation (a Python float would be a compile-time constant to
+    ``eqx.filter_jit``, one compilation per value). The saved times do not
+    change the solver's steps (saving interpolates inside steps): saving only a
+    final window gives the same values there as saving the whole grid.
     """
+    return _simulate(_floats_as_arrays(system), ts, _floats_as_arrays(settings),
+                     t0=_floats_as_arrays(t0), pressure_margin=_floats_as_arrays(pressure_margin),
+                     adjoint=adjoint)
+
+
+@eqx.filter_jit
+def _simulate(system, ts, settings, *, t0, pressure_margin, adjoint):
     ts = jnp.asarray(ts, float)
     scale = system.state_scale()
     if pressure_margin is None:

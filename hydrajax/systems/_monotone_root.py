@@ -24,31 +24,40 @@ def decreasing_root(g, lower, upper, xtol, guess=None, max_iterations=100):
     start = 0.5 * (lower + upper) if guess is None else jnp.clip(guess, lower, upper)
 
     def solve(fn, p0):
-        g_lo, g_hi = fn(lower), fn(upper)
-
-        inside = (g_lo > 0) & (g_hi < 0)  # else the answer is an end: no iterations
-
-        def cond(carry):
-            lo, hi, p, step, it = carry
-            return (inside & (hi - lo > xtol) & (jnp.abs(step) > xtol)
-                    & (it < max_iterations) & (fn(p) != 0))
-
-        def body(carry):
-            lo, hi, p, _, it = carry
-            gp, dg = jax.value_and_grad(fn)(p)
-            lo = jnp.where(gp > 0, p, lo)
-            hi = jnp.where(gp > 0, hi, p)
-            newton = p - gp / jnp.where(dg < 0, dg, -1.0)
-            ok = (dg < 0) & (newton >= lo) & (newton <= hi) & jnp.isfinite(newton)
-            p_next = jnp.where(ok, newton, 0.5 * (lo + hi))
-            return lo, hi, p_next, p_next - p, it + 1
-
-        init = (lower, upper, p0, jnp.asarray(jnp.inf, p0.dtype), 0)
-        _, _, root, _, _ = jax.lax.while_loop(cond, body, init)
-        root = jnp.where(g_lo <= 0, lower, root)
-        return jnp.where(g_hi >= 0, upper, root)
+        return bracketed_newton(fn, lower, upper, xtol, p0, max_iterations)[0]
 
     def tangent_solve(fn, y):
         return y / fn(1.0)
 
     return jax.lax.custom_root(g, jnp.asarray(start, float), solve, tangent_solve)
+
+
+def bracketed_newton(fn, lower, upper, xtol, p0, max_iterations):
+    """The iteration of :func:`decreasing_root`: ``(root, iterations)``."""
+    g_lo, g_hi = fn(lower), fn(upper)
+
+    inside = (g_lo > 0) & (g_hi < 0)  # else the answer is an end: no iterations
+
+    # The stopping test reads only the carry: re-evaluating g(p) in ``cond`` can
+    # round differently from the same g(p) in ``body`` (they are compiled
+    # separately), and under ``vmap`` a lane whose two copies disagreed ran to
+    # ``max_iterations`` at every evaluation (and with it every lane).
+    def cond(carry):
+        _, _, _, it, converged = carry
+        return inside & ~converged & (it < max_iterations)
+
+    def body(carry):
+        lo, hi, p, it, _ = carry
+        gp, dg = jax.value_and_grad(fn)(p)
+        lo = jnp.where(gp > 0, p, lo)
+        hi = jnp.where(gp > 0, hi, p)
+        newton = p - gp / jnp.where(dg < 0, dg, -1.0)
+        ok = (dg < 0) & (newton >= lo) & (newton <= hi) & jnp.isfinite(newton)
+        p_next = jnp.where(gp == 0, p, jnp.where(ok, newton, 0.5 * (lo + hi)))
+        converged = (gp == 0) | (jnp.abs(p_next - p) <= xtol) | (hi - lo <= xtol)
+        return lo, hi, p_next, it + 1, converged
+
+    init = (lower, upper, p0, jnp.zeros((), jnp.int32), upper - lower <= xtol)
+    _, _, root, iterations, _ = jax.lax.while_loop(cond, body, init)
+    root = jnp.where(g_lo <= 0, lower, root)
+    return jnp.where(g_hi >= 0, upper, root), iterations

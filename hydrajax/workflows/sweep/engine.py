@@ -31,9 +31,11 @@ from .scenario import (
 from .spec import SweepSpec, SweepSpecError
 from .store import WorkStore, write_results
 
-#: Largest default chunk per device: bigger chunks make every lane wait for the
-#: slowest one for longer, and only save Python overhead.
-MAX_DEFAULT_CHUNK_PER_DEVICE = 64
+#: Largest default chunk per device. Bigger chunks make every lane wait longer
+#: for the slowest one (lanes are sorted by cost to limit that), but on CPU the
+#: cost per lane-step falls steeply with the batch width (about 2.5x from 64 to
+#: 480 lanes of the Chapter 3 model), which outweighs the extra lockstep waste.
+MAX_DEFAULT_CHUNK_PER_DEVICE = 256
 #: Fraction of available memory a chunk may use by default.
 DEFAULT_MEMORY_FRACTION = 0.25
 #: Working-memory multiple of the saved trajectories (solver stages, outputs).
@@ -91,9 +93,9 @@ class SweepPlan:
         lines.append(f"  scenarios: {self.n_scenarios} = "
                      + (" x ".join(str(s) for s in self.grid.shape) or "1"))
         t = self.spec.time
-        lines.append(f"  time grid: {t.periods} periods x {t.points_per_period} points "
-                     f"(+1) = {t.n_points} saved points per model; metrics over the last "
-                     f"{t.metric_periods}")
+        lines.append(f"  time grid: {t.periods} periods x {t.points_per_period} points; "
+                     f"{t.saved_points} saved per model (the last {2 * t.metric_periods} periods); "
+                     f"metrics over the last {t.metric_periods}")
         lines.append(f"  chunks: {self.n_chunks} of {self.chunk_size} on {len(self.devices)} device(s)")
         lines.append(f"  estimated memory: {_mib(self.bytes_per_scenario)} per scenario, "
                      f"{_mib(self.estimated_chunk_bytes)} per chunk")
@@ -179,7 +181,7 @@ def _bytes_per_scenario(spec: SweepSpec) -> int:
     for m in spec.models:
         system = get_model(m.builder).build(_model_params(spec, m, theta))
         width = len(system.state_names) + len(getattr(system, "output_units", {})) + 1
-        total += spec.time.n_points * width * 8
+        total += spec.time.saved_points * width * 8
     return int(total * MEMORY_OVERHEAD_FACTOR * (1 + len(sensitivity_paths(spec))))
 
 

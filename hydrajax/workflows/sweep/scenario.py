@@ -127,6 +127,11 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
     n = grid.n_points
     ppp = grid.points_per_period
     w = grid.metric_periods * ppp
+    # Save only the window the metrics and traces read: grid indices n − 1 − 2w
+    # … n − 1 (traces read the last ppp + 1 ≤ 2w + 1 of them). The save times
+    # are interpolated inside the steps, so the steps do not depend on them.
+    saved = jnp.arange(n - 1 - 2 * w, n, dtype=float)
+    m_saved = grid.saved_points
     sens_paths = sensitivity_paths(spec)
     settings = SolverSettings(spec.solver.name, spec.solver.rtol, spec.solver.atol,
                               spec.solver.max_steps, spec.solver.dt0)
@@ -148,17 +153,17 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
             p = _model_params(spec, m, theta)
             system = builder.build(p)
             f = builder.excitation_frequency(p)
-            ts = jnp.arange(n, dtype=float) / (ppp * f)
+            ts = saved / (ppp * f)
             res = simulate(system, ts, settings, adjoint=adjoint)
             result[f"status_{m.name}"] = res.status.astype(jnp.int8)
             result[f"num_steps_{m.name}"] = res.num_steps.astype(jnp.int32)
             ok[m.name] = res.status == Status.SUCCESS
             for out in sorted(needed.get(m.name, ())):
                 y = res.outputs[out]
-                last[(m.name, out)] = y[n - 1 - w:n - 1]
-                previous[(m.name, out)] = y[n - 1 - 2 * w:n - 1 - w]
+                last[(m.name, out)] = y[m_saved - 1 - w:m_saved - 1]
+                previous[(m.name, out)] = y[:m_saved - 1 - w]
                 if out in spec.traces:
-                    result[f"{out}_{m.name}"] = jnp.where(ok[m.name], y[n - 1 - ppp:], jnp.nan)
+                    result[f"{out}_{m.name}"] = jnp.where(ok[m.name], y[m_saved - 1 - ppp:], jnp.nan)
         first = get_model(spec.models[0].builder)
         for name, (value, _, _) in first.derived(_model_params(spec, spec.models[0], theta)).items():
             result[name] = jnp.asarray(value, float)

@@ -69,20 +69,36 @@ class Axis:
 class TimeGrid:
     """Time grid in periods of each scenario's excitation frequency f.
 
-    The solve runs over ``periods`` periods from rest and saves
+    The solve runs over ``periods`` periods from rest on a grid of
     ``points_per_period`` equally spaced points per period (plus t = 0).
     Metrics use the last ``metric_periods`` periods; the same metric over the
     ``metric_periods`` periods before those gives the periodicity measure
-    |m_last − m_previous| / |m_last| stored beside each metric.
+    |m_last − m_previous| / |m_last| stored beside each metric. Only those
+    2·``metric_periods`` periods are saved (``saved_points``); the earlier
+    periods are integrated but not stored, which leaves the solver's steps, and
+    so the metrics, unchanged.
     """
 
     periods: int
     points_per_period: int
     metric_periods: int
 
+    def __post_init__(self):
+        if not 1 <= 2 * self.metric_periods <= self.periods:
+            raise SweepSpecError("time.metric_periods",
+                                 f"between 1 and periods/2 = {self.periods // 2} (the periodicity "
+                                 f"measure compares the last metric_periods periods with the ones "
+                                 f"before; got {self.metric_periods})")
+
     @property
     def n_points(self) -> int:
+        """Points of the whole grid, t = 0 to the end."""
         return self.periods * self.points_per_period + 1
+
+    @property
+    def saved_points(self) -> int:
+        """Points saved per model: the last 2·metric_periods periods, both ends included."""
+        return 2 * self.metric_periods * self.points_per_period + 1
 
 
 @dataclasses.dataclass(frozen=True)
