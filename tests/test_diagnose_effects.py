@@ -122,3 +122,63 @@ def test_chi2_tail_matches_scipy():
 
     for x, q in [(3.84, 1), (10.8, 1), (5.99, 2), (30.0, 3), (0.0, 1)]:
         assert chi2_sf(x, q) == pytest.approx(stats.chi2.sf(x, q), rel=1e-10, abs=1e-300)
+
+
+def test_refit_start_from_one_step_estimate():
+    # A one-step estimate outside the bounds (a negative spool time constant, as the
+    # linearisation around a baseline that absorbed the lag gives: -12 ms for a true
+    # 5 ms on the multisine record) starts the refit from the parameter's start value,
+    # not from the bound where the lag state is stiff.
+    tau = SYSTEM_EFFECTS["spool_dynamics"](RIG).parameters[0]
+    assert tau.lower == 0.0 and tau.start == 1e-3
+    assert tau.refit_start(-0.012) == tau.start
+    assert tau.refit_start(float("nan")) == tau.start
+    assert tau.refit_start(None) == tau.start
+    assert tau.refit_start(4e-3) == 4e-3
+    lap = SYSTEM_EFFECTS["valve_lap"](RIG).parameters[0]
+    assert lap.refit_start(-2e-5) == -2e-5  # inside ±L/2: kept (overlap is negative)
+
+
+def test_resonance_excitation_sits_below_the_hydraulic_frequency():
+    from hydrajax.systems.linear import hydraulic_natural_frequency
+    from hydrajax.workflows.diagnosis.generator import excitation, hydraulic_frequency
+
+    # eq. (3.9) for the symmetric rig at mid-stroke: w_h = 2A sqrt(beta/(m V_t))
+    wh = float(hydraulic_natural_frequency(RIG.A1, RIG.beta, RIG.m, RIG.V10 + RIG.V20))
+    assert hydraulic_frequency(RIG) == pytest.approx(wh / (2 * np.pi), rel=1e-12)
+    sig = excitation("resonance", RIG, 0.5, np.random.default_rng(0))
+    np.testing.assert_allclose(np.asarray(sig.frequencies)[-2:],
+                               np.array([0.65, 0.87]) * wh / (2 * np.pi), rtol=1e-12)
+
+
+def test_generate_seeds_share_the_excitation_and_differ_in_noise():
+    from hydrajax.workflows.diagnosis.generator import generate_seeds
+
+    fast = SolverSettings("tsit5", 1e-6, 1e-8, 50_000)
+    a, b = generate_seeds(RIG, "multisine", {}, [0, 1], duration=0.2, rate=250.0,
+                          settings=fast)
+    np.testing.assert_array_equal(a.xv, b.xv)  # one excitation (phase seed 0)
+    dp = (a.P1 - b.P1) / np.sqrt(2)  # the difference of two noise draws
+    assert np.std(dp) == pytest.approx(2e4, rel=0.25)  # sigma_P = 20 kPa, 50 rows
+    with pytest.raises(hj.ParameterError, match="expected one of"):
+        generate_seeds(RIG, "sweep", {}, [0], duration=0.2, rate=250.0, settings=fast)
+
+
+def test_refit_starts_strictly_inside_the_bounds():
+    # a calibrated value on its bound (load.b driven to its lower bound b/10 when the
+    # baseline mimics an overlap) must not stop the refit: the start moves inside
+    from hydrajax.workflows.diagnosis.core import START_MARGIN, strictly_inside
+    from hydrajax.workflows.diagnosis.system import baseline_parameters
+    from hydrajax.workflows.fitting.parameters import ParameterSet
+
+    plant = RIG.plant(CMD)
+    pset = ParameterSet.resolve(plant, baseline_parameters(RIG, plant))
+    theta = pset.read(plant)
+    j = pset.names.index("load.b")
+    theta[j] = pset.parameters[j].lower  # 200 N s/m
+    with pytest.raises(hj.ParameterError, match="load.b"):
+        pset.check_inside(theta)
+    inside = strictly_inside(pset, theta)
+    pset.check_inside(inside)
+    assert inside[j] == pytest.approx(200.0 + START_MARGIN * 2000.0, rel=1e-12)
+    np.testing.assert_array_equal(np.delete(inside, j), np.delete(theta, j))

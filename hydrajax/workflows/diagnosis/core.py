@@ -177,22 +177,37 @@ def refit_with(model, base_params, effect, channels, settings, start=None, prior
     calibrated baseline and from the prior — and the better fit is kept: a
     baseline calibrated without the effect may have absorbed it into distorted
     values from which the refit cannot escape."""
-    values = [p.clip_start(v) for p, v in zip(
-        effect.parameters, start if start is not None else [p.start for p in effect.parameters])]
     # one_step only covers the score parameters: fill the rest with their start
-    if start is not None and len(start) < len(effect.parameters):
-        it = iter(start)
-        values = [p.clip_start(next(it)) if p.score else p.clip_start(p.start)
-                  for p in effect.parameters]
+    it = iter(start if start is not None else [])
+    values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
+              for p in effect.parameters]
     m = effect.with_values(model, values)
     if effect.refit_variant is not None:
         m = effect.refit_variant(m)
     params = list(base_params) + effect.fit_parameters()
-    if prior is None:
-        return fit(m, params, channels, settings)
     pset = ParameterSet.resolve(m, params)
-    a = pset.read(m)
+    # a calibrated value may sit on its bound (e.g. a damping driven to its lower
+    # bound to mimic a deadzone); a start must lie strictly inside
+    a = strictly_inside(pset, pset.read(m))
+    if prior is None:
+        return fit(m, pset, channels, settings, initial=a)
     b = a.copy()
     b[:len(prior)] = prior
-    pset.check_inside(b)
+    b = strictly_inside(pset, b)
     return best_fit(fit_many(m, pset, channels, settings, starts=np.stack([a, b])))
+
+
+#: Relative margin (of a parameter's typical value) by which a start is moved off a bound.
+START_MARGIN = 1e-6
+
+
+def strictly_inside(pset, theta):
+    """``theta`` moved by ``START_MARGIN`` × typical value off any bound it sits on or beyond."""
+    theta = np.array(theta, float)
+    for j, p in enumerate(pset.parameters):
+        margin = START_MARGIN * p.typical_value
+        if p.lower is not None:
+            theta[..., j] = np.maximum(theta[..., j], p.lower + margin)
+        if p.upper is not None:
+            theta[..., j] = np.minimum(theta[..., j], p.upper - margin)
+    return theta

@@ -6,7 +6,9 @@ Excitations a test engineer would use (all spool-position commands [m],
 smooth so that the solver does not stall): ``multisine`` (a few sines with
 random phases, 0.5–8 Hz, peak about 0.5 L), ``chirp`` (0.5 → 10 Hz, 0.4 L),
 ``steps`` (smoothed steps between random levels in ±0.5 L, 0.2 s apart) and
-``null`` (small motion around null, ±3 % of L). Noise: Gaussian,
+``null`` (small motion around null, ±3 % of L) and ``resonance`` (the
+multisine plus lines at 0.65 and 0.87 of the hydraulic natural frequency
+:func:`hydraulic_frequency`, 0.25 L each; sample at ≥ 8 f_h). Noise: Gaussian,
 σ_x = 1 µm on x_p and σ_P = 20 kPa on P_1, P_2 by default; x_v is recorded
 without noise (it is the command).
 """
@@ -27,7 +29,14 @@ from ...kernel.status import Status
 from .effects import SYSTEM_EFFECTS
 from .timeseries import DEFAULT_SIGMA, TimeSeries
 
-EXCITATIONS = ("multisine", "chirp", "steps", "null")
+EXCITATIONS = ("multisine", "chirp", "steps", "null", "resonance")
+
+
+def hydraulic_frequency(rig) -> float:
+    """Undamped hydraulic natural frequency at mid-stroke [Hz]:
+    f_h = √(β (A_1²/V_10 + A_2²/V_20)/m)/(2π)."""
+    return float(np.sqrt(rig.beta * (rig.A1 ** 2 / rig.V10 + rig.A2 ** 2 / rig.V20) / rig.m)
+                 / (2 * np.pi))
 
 
 class SumOfSines(AbstractSignal):
@@ -84,6 +93,14 @@ def excitation(kind: str, rig, duration: float, rng) -> AbstractSignal:
     if kind == "steps":
         times = np.arange(0.05, duration, 0.2)
         return SmoothSteps(jnp.asarray(times), jnp.asarray(rng.uniform(-0.5, 0.5, times.size) * L))
+    if kind == "resonance":
+        # the multisine plus two lines below the hydraulic resonance (0.65 and
+        # 0.87 f_h, 0.25 L each), which swing the chamber pressures by about ±15 % of P_S:
+        # what a pressure-dependent bulk modulus or a spool lag needs to show
+        fh = hydraulic_frequency(rig)
+        f = np.array([0.7, 1.9, 3.7, 6.1, 0.65 * fh, 0.87 * fh])
+        a = np.array([0.2, 0.2, 0.2, 0.2, 0.25, 0.25]) * L
+        return SumOfSines(jnp.asarray(a), jnp.asarray(f), jnp.asarray(rng.uniform(0, 2 * np.pi, f.size)))
     if kind == "null":
         f = np.array([1.3, 3.1, 5.3])
         return SumOfSines(jnp.asarray(0.03 * L / len(f) * np.ones(3) * 1.5), jnp.asarray(f),
@@ -116,36 +133,60 @@ TRUTH_SETTINGS = SolverSettings("tsit5", 1e-9, 1e-11, 200_000)
 
 
 def generate(rig, kind: str, hidden: dict | None = None, *, seed: int = 0, duration: float = 1.0,
-             rate: float = 400.0, sigma: dict | None = None,
+             rate: float = 400.0, sigma: dict | None = None, phase_seed: int | None = None,
              settings: SolverSettings = TRUTH_SETTINGS) -> TimeSeries:
     """Simulated measurements of ``rig`` under excitation ``kind`` with ``hidden`` effects.
 
     Args:
         rig: the :class:`~hydrajax.workflows.diagnosis.rig.Rig`.
-        kind: ``multisine``, ``chirp``, ``steps`` or ``null``.
+        kind: one of :data:`EXCITATIONS` (module doc).
         hidden: ``{effect name: {parameter name: value}}`` (SI), e.g.
             ``{"valve_lap": {"lap": -2e-5}}``; ``None`` = no hidden effect.
-        seed: noise and phase seed.
+        seed: noise seed (and phase seed unless ``phase_seed`` is given).
         duration [s], rate [Hz]: length and sampling rate.
         sigma: noise levels ``{"x_p": m, "P_1": Pa, "P_2": Pa}``.
+        phase_seed: seed of the excitation's random phases/levels; ``None`` = ``seed``.
     """
+    return generate_seeds(rig, kind, hidden, [seed], duration=duration, rate=rate, sigma=sigma,
+                          phase_seed=phase_seed, settings=settings)[0]
+
+
+def generate_seeds(rig, kind: str, hidden: dict | None, seeds, *, duration: float = 1.0,
+                   rate: float = 400.0, sigma: dict | None = None, phase_seed: int | None = 0,
+                   settings: SolverSettings = TRUTH_SETTINGS) -> list[TimeSeries]:
+    """One record per noise seed in ``seeds`` (see :func:`generate`).
+
+    With ``phase_seed`` given (default 0) every record has the same excitation and
+    the rig is simulated once: the records differ by their noise only (what a
+    detection-power study over noise realisations needs). With ``phase_seed=None``
+    each seed also draws its own phases (one simulation per seed)."""
     hidden = hidden or {}
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
-    rng = np.random.default_rng(seed)
-    command = excitation(kind, rig, duration, rng)
-    plant = truth_plant(rig, command, hidden)
     ts = np.arange(int(round(duration * rate))) / rate
-    res = simulate(plant, jnp.asarray(ts), settings)
-    if int(res.status) != Status.SUCCESS:
-        raise ParameterError(f"generate({kind!r}, {hidden}): the rig simulation stopped "
-                             f"({Status(int(res.status)).name}); lower the excitation or strength")
-    y = np.asarray(res.states)
-    xv = np.asarray(eqx.filter_vmap(command)(jnp.asarray(ts)))
-    xp = y[:, 0] + rng.normal(0, sigma["x_p"], ts.size)
-    p1 = y[:, 2] + rng.normal(0, sigma["P_1"], ts.size)
-    p2 = y[:, 3] + rng.normal(0, sigma["P_2"], ts.size)
-    return TimeSeries(ts, xv, xp, p1, p2, source=f"generated {kind} seed {seed}",
-                      truth={"hidden": hidden, "sigma": sigma, "excitation": kind})
+    cache = {}
+    out = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        key = phase_seed
+        if key not in cache or phase_seed is None:
+            command = excitation(kind, rig, duration,
+                                 rng if phase_seed is None else np.random.default_rng(phase_seed))
+            plant = truth_plant(rig, command, hidden)
+            res = simulate(plant, jnp.asarray(ts), settings)
+            if int(res.status) != Status.SUCCESS:
+                raise ParameterError(f"generate({kind!r}, {hidden}): the rig simulation stopped "
+                                     f"({Status(int(res.status)).name}); lower the excitation "
+                                     "or strength")
+            cache[key] = (np.asarray(res.states),
+                          np.asarray(eqx.filter_vmap(command)(jnp.asarray(ts))))
+        y, xv = cache[key]
+        xp = y[:, 0] + rng.normal(0, sigma["x_p"], ts.size)
+        p1 = y[:, 2] + rng.normal(0, sigma["P_1"], ts.size)
+        p2 = y[:, 3] + rng.normal(0, sigma["P_2"], ts.size)
+        out.append(TimeSeries(ts, xv, xp, p1, p2, source=f"generated {kind} seed {seed}",
+                              truth={"hidden": hidden, "sigma": sigma, "excitation": kind,
+                                     "phase_seed": seed if phase_seed is None else phase_seed}))
+    return out
 
 
 def generate_bench_curves(hidden: dict | None = None, *, seed: int = 0, points: int = 400,

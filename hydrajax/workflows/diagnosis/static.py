@@ -125,8 +125,8 @@ def localise_static(curves, model, rated_input, *, min_ratio=1.5, top=6):
         ax = np.abs(c.x)
         regions = {
             f"|x| < 3 % of rated ({0.03 * rated_input * 1e3:.2g} mA)": ax < 0.03 * rated_input,
-            f"|x| < 10 % of rated": ax < 0.1 * rated_input,
-            f"|x| > 60 % of rated (far from null)": ax > 0.6 * rated_input,
+            "|x| < 10 % of rated": ax < 0.1 * rated_input,
+            "|x| > 60 % of rated (far from null)": ax > 0.6 * rated_input,
             "rising sweep": c.direction > 0,
             "falling sweep": c.direction < 0,
         }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from ...fitting import FitParameter
 
@@ -39,6 +40,20 @@ class EffectParameter:
     def fit_parameter(self, prefix: str) -> FitParameter:
         return FitParameter(f"{prefix}.{self.name}", self.target, self.lower, self.upper,
                             "linear", self.unit, self.typical)
+
+    def refit_start(self, estimate) -> float:
+        """The start of a full refit from the score test's one-step estimate.
+
+        An estimate outside the bounds (e.g. a negative time constant) means the
+        linearisation around the calibrated baseline does not reach the optimum:
+        the refit then starts from ``start`` instead of from the bound, where the
+        effect is (nearly) off and, for a lag integrated as a state, the model is
+        stiff."""
+        lo = -float("inf") if self.lower is None else self.lower
+        hi = float("inf") if self.upper is None else self.upper
+        if estimate is None or not math.isfinite(estimate) or not lo < estimate < hi:
+            return self.clip_start(self.start)
+        return self.clip_start(estimate)
 
     def clip_start(self, value: float) -> float:
         """A refit start strictly inside the bounds."""

@@ -1,7 +1,9 @@
 """spool_dynamics: first-order lag τ ẋ_s = x_cmd − x_s between commanded and actual spool.
 
 The score test differentiates the first-order expansion x_cmd − τ ẋ_cmd at τ = 0
-(the lag's own derivative there); the full refit integrates x_s as a state."""
+(the lag's own derivative there); the full refit integrates x_s as a state,
+starting from τ = 1 ms when the one-step estimate is not positive (a start near
+τ = 0 would make the lag state stiff)."""
 
 import dataclasses
 
@@ -16,4 +18,4 @@ def make(rig):
     return Effect("spool_dynamics", "system",
                   "first-order spool lag tau dx_s/dt = x_cmd - x_s",
                   (EffectParameter("tau", "spool_time_constant", 0.0, 0.0, 0.5, 1e-3, "s",
-                                   1e-4),), refit_variant=_lag_as_state)
+                                   1e-3),), refit_variant=_lag_as_state)
