@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import json
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -32,12 +31,9 @@ class ActuatorConfigError(ValueError):
 
 
 def _read(path: Path) -> dict:
-    try:
-        return tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise ActuatorConfigError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ActuatorConfigError(f"{path}: not valid TOML ({e})") from None
+    from .fit_cmd import _read_toml
+
+    return _read_toml(path, ActuatorConfigError)
 
 
 def is_actuator_config(raw: dict) -> bool:

@@ -79,14 +79,14 @@ def _need(table, key, where):
     return table[key]
 
 
-def _read_toml(path: Path) -> dict:
-    """The parsed TOML file, or a ConfigError naming the file."""
+def _read_toml(path: Path, error: type[ValueError] = ConfigError) -> dict:
+    """The parsed TOML file, or ``error`` (default ConfigError) naming the file."""
     try:
         return tomllib.loads(Path(path).read_text())
     except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
+        raise error(f"{path}: no such file") from None
     except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+        raise error(f"{path}: not valid TOML ({e})") from None
 
 
 def load_fit_config(path: Path, data_override: Path | None = None) -> dict:
