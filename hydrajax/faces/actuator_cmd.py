@@ -14,7 +14,6 @@ column of the input is kept as ``p_measured``).
 
 from __future__ import annotations
 
-import csv
 import json
 import sys
 from pathlib import Path
@@ -209,15 +208,10 @@ def run_actuator_predict(args) -> int:
               file=sys.stderr)
         return 1
     # a measured p in the input is kept, renamed p_measured
+    from .fit_cmd import write_prediction
+
     header = ["p_measured" if h == "p" else h for h in record.header]
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with open(out, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header + ["p"])
-        for row, pi in zip(record.rows, p):
-            w.writerow(list(row) + [""] * (len(header) - len(row)) + [repr(float(pi))])
-    print(f"wrote {out} ({len(record)} rows)")
+    write_prediction(args.out, header, record.rows, {"p": p})
     return 0
 
 

@@ -269,7 +269,6 @@ def _system_from(rig, m, data):
 
 
 def _predict_static(args, raw):
-    import csv
 
     from .. import LeakyServovalve
     from ..components.supply import Supply
@@ -292,13 +291,9 @@ def _predict_static(args, raw):
     d = sweep_direction(x)
     q = np.asarray(model.leakage(x, d, sup))
     p = np.asarray(model.load_pressure(x, d, sup))
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(list(header) + ["Q_S [m^3/s]", "P_L [Pa]"])
-        for r, qi, pi in zip(rows, q, p):
-            w.writerow(list(r) + [repr(float(qi)), repr(float(pi))])
-    print(f"wrote {args.out} ({len(rows)} rows)")
+    from .fit_cmd import write_prediction
+
+    write_prediction(args.out, header, rows, {"Q_S [m^3/s]": q, "P_L [Pa]": p})
     return 0
 
 

@@ -373,14 +373,23 @@ def run_predict(args) -> int:
     model = ValveTestModel(valve)
     q = np.asarray(model.internal_leakage(x, supply))
     p = np.asarray(model.load_pressure(x, supply))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with open(args.out, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(list(header) + ["Q_S [m^3/s]", "P_L [Pa]"])
-        for r, qi, pi in zip(rows, q, p):
-            w.writerow(list(r) + [repr(float(qi)), repr(float(pi))])
-    print(f"wrote {args.out} ({len(rows)} rows)")
+    write_prediction(args.out, header, rows, {"Q_S [m^3/s]": q, "P_L [Pa]": p})
     return 0
+
+
+def write_prediction(path, header, rows, predicted: dict) -> None:
+    """CSV of the input rows as read, in file order (short rows padded), plus one
+    column per predicted quantity (name → values, one per row)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    header = list(header)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header + list(predicted))
+        for i, r in enumerate(rows):
+            w.writerow(list(r) + [""] * (len(header) - len(r))
+                       + [repr(float(v[i])) for v in predicted.values()])
+    print(f"wrote {path} ({len(rows)} rows)")
 
 
 # --- figures -------------------------------------------------------------------------------
