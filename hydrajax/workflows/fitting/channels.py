@@ -77,7 +77,11 @@ class Channel(eqx.Module):
 
     def residuals(self, model):
         """weight·(prediction − observed)/sigma [-]."""
-        return self.weight * self.raw_residuals(model) / self.sigma
+        return self.weighted(self.raw_residuals(model))
+
+    def weighted(self, raw):
+        """weight·raw/sigma [-] for raw residuals ``raw`` (prediction − observed)."""
+        return self.weight * raw / self.sigma
 
 
 def stack_channels(channel_sets):

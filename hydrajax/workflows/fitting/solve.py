@@ -211,7 +211,12 @@ def _residual_vector(pset: ParameterSet, model, channels, theta):
 
 def _diagnostics(pset, model, channels, theta, n, settings):
     s_hat = pset.s_from_theta(theta)
-    jac = jax.jacfwd(lambda s: _residual_vector(pset, model, channels, pset.theta_from_s(s)))(s_hat)
+
+    def f(s):
+        r = _residual_vector(pset, model, channels, pset.theta_from_s(s))
+        return r, r
+
+    jac, r = jax.jacfwd(f, has_aux=True)(s_hat)  # r: the residuals at theta, same pass
     norms = jnp.sqrt(jnp.sum(jac * jac, axis=0))
     safe = jnp.where(norms > 0, norms, 1.0)
     jn = jac / safe[None, :]
@@ -227,7 +232,6 @@ def _diagnostics(pset, model, channels, theta, n, settings):
     d = pset.dtheta_ds(theta)
     cov = cov_s * d[:, None] * d[None, :]
     rank = jnp.sum(keep)
-    r = _residual_vector(pset, model, channels, theta)
     chi2 = jnp.sum(r * r)
     dof = jnp.maximum(n - rank, 1)
     red = chi2 / dof
@@ -259,7 +263,7 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
     p = len(pset)
     raw = {c.name: c.raw_residuals(fitted) for c in channels}
     rms = {k: jnp.sqrt(jnp.mean(v * v)) for k, v in raw.items()}
-    r = jnp.concatenate([c.residuals(fitted).ravel() for c in channels])
+    r = jnp.concatenate([c.weighted(raw[c.name]).ravel() for c in channels])
     if diagnostics:
         se, cov, corr, ident, sv, rank, red = _diagnostics(pset, model, channels, theta, n,
                                                            settings)
