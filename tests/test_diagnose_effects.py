@@ -81,6 +81,48 @@ def test_spool_lag_state_matches_first_order_expansion_for_small_tau(baseline_st
     assert diff < 0.05 * effect  # O(tau^2) apart, after the lag's start-up transient
 
 
+def test_lagged_spline_is_the_exact_lag_response():
+    # independent: scipy's LSODA on tau x_s' = x(t) - x_s at tight tolerance
+    from scipy.integrate import solve_ivp
+
+    t = np.linspace(0.0, 0.2, 41)
+    x = 1e-3 * np.sin(2 * np.pi * 7 * t) + 4e-4 * np.cos(2 * np.pi * 23 * t)
+    spline = hj.components.inputs.CubicSplineSignal.through(t, x)
+    for tau in (2e-5, 1e-3, 2e-2):  # far below, at and above the knot spacing (5 ms)
+        lag = hj.components.inputs.LaggedSpline.of(spline, tau)
+        sol = solve_ivp(lambda s, y: (float(spline(s)) - y) / tau, (0.0, 0.25), [x[0]],
+                        method="LSODA", rtol=1e-12, atol=1e-16, dense_output=True)
+        tt = np.linspace(0.0, 0.25, 307)  # past the last knot too
+        got = np.asarray(jax.vmap(lag)(jnp.asarray(tt)))
+        np.testing.assert_allclose(got, sol.sol(tt)[0], rtol=0, atol=1e-10 * np.max(np.abs(x)))
+    g = jax.grad(lambda tau: hj.components.inputs.LaggedSpline.of(spline, tau)(0.1))(1e-3)
+    fd = (float(hj.components.inputs.LaggedSpline.of(spline, 1e-3 + 1e-7)(0.1))
+          - float(hj.components.inputs.LaggedSpline.of(spline, 1e-3 - 1e-7)(0.1))) / 2e-7
+    assert float(g) == pytest.approx(fd, rel=1e-6)
+
+
+class _NotASpline(hj.components.inputs.AbstractSignal):
+    spline: hj.components.inputs.CubicSplineSignal
+
+    def __call__(self, t):
+        return self.spline(t)
+
+
+def test_spool_lag_on_a_spline_is_the_integrated_lag_state():
+    # the exact response (spline command) against the fifth state integrated by the
+    # adaptive solver (the same command hidden behind another signal type)
+    t = np.linspace(0.0, 0.3, 61)
+    spline = hj.components.inputs.CubicSplineSignal.through(t, np.asarray(jax.vmap(CMD)(t)))
+    eff = SYSTEM_EFFECTS["spool_dynamics"](RIG)
+    exact = eff.refit_variant(eff.with_values(RIG.plant(spline), [5e-3]))
+    state = eff.refit_variant(eff.with_values(RIG.plant(_NotASpline(spline)), [5e-3]))
+    assert exact.prepared().spool_motion is not None and state.prepared().spool_motion is None
+    ya = np.asarray(hj.simulate(exact, TS, ST).states)
+    yb = np.asarray(hj.simulate(state, TS, ST).states)
+    np.testing.assert_allclose(ya[:, 0], yb[:, 0], rtol=0, atol=1e-9)  # m
+    np.testing.assert_allclose(ya[:, 2:4], yb[:, 2:4], rtol=0, atol=1.0)  # Pa
+
+
 def test_truth_plant_refuses_unknown_names():
     with pytest.raises(hj.ParameterError, match="hidden effect 'friction'"):
         truth_plant(RIG, CMD, {"friction": {"mu": 1.0}})

@@ -37,6 +37,7 @@ def simulate_fixed_step(system: AbstractSystem, ts, substeps: int) -> Simulation
     if not (isinstance(substeps, int) and substeps >= 1):
         raise ValueError(f"simulate_fixed_step(substeps={substeps!r}): must be an integer >= 1")
     ts = jnp.asarray(ts, float)
+    system = system.prepared()
 
     def f(t, y):
         return system.vector_field(t, y)

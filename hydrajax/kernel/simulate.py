@@ -117,6 +117,7 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
 
 @eqx.filter_jit
 def _simulate(system, ts, settings, *, t0, pressure_margin, adjoint):
+    system = system.prepared()
     ts = jnp.asarray(ts, float)
     scale = system.state_scale()
     if pressure_margin is None:

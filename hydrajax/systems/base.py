@@ -17,6 +17,15 @@ class AbstractSystem(eqx.Module):
 
     state_names: eqx.AbstractClassVar[tuple[str, ...]]
 
+    def prepared(self) -> "AbstractSystem":
+        """The system ready to integrate (default: itself).
+
+        The kernels call this once per solve, inside the compiled program, so a
+        system can precompute what depends on its parameters only (e.g. the
+        response of a lag to its input signal) and a fit that changes a
+        parameter gets it recomputed."""
+        return self
+
     @abc.abstractmethod
     def initial_state(self):
         """y(t0) in SI units."""

@@ -16,10 +16,14 @@ the baseline:
 * entrained air X [-] (entrained_air): 1/β_eff = 1/β + X/max(P_i, P_floor);
   off X = 0;
 * spool time constant τ [s] (spool_dynamics): with ``spool_lag=True`` the
-  actual spool x_s is a fifth state, τ ẋ_s = x_cmd − x_s; with
-  ``spool_lag=False`` the flow sees x_cmd − τ ẋ_cmd, the first-order expansion
-  of the lag in τ (the same derivative at τ = 0, and exactly the baseline at
-  τ = 0). The fifth state is then constant.
+  flow sees the actual spool x_s, τ ẋ_s = x_cmd − x_s, x_s(0) = x_cmd(0): for
+  a cubic-spline command (all data-driven fits) its exact response
+  :class:`~hydrajax.components.inputs.LaggedSpline`, computed once per solve
+  in :meth:`EffectPlant.prepared` (no stiffness for τ small against the
+  step); for any other command the fifth state x_s, integrated. With
+  ``spool_lag=False`` the flow sees x_cmd − τ ẋ_cmd, the first-order
+  expansion of the lag in τ (the same derivative at τ = 0, and exactly the
+  baseline at τ = 0). The fifth state is constant unless it is integrated.
 
 States y = (x_p [m], ẋ_p [m/s], P_1 [Pa], P_2 [Pa], x_s [m]).
 """
@@ -35,6 +39,8 @@ from jaxtyping import ArrayLike
 from .._checks import check, nonnegative, positive
 from ..components.actuators.cylinder import DoubleActingCylinder
 from ..components.inputs.base import AbstractSignal
+from ..components.inputs.cubic_spline import CubicSplineSignal
+from ..components.inputs.lagged_spline import LaggedSpline
 from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.orifice import orifice_pressure_factor
 from ..components.saturation import saturation
@@ -72,7 +78,9 @@ class EffectPlant(AbstractSystem):
         air_pressure_floor: P_floor [Pa] (> 0), pressure below which the air term
             is frozen (keeps β_eff finite near P = 0).
         spool_time_constant: τ [s] (>= 0).
-        spool_lag: integrate the lag as a state (static; see module doc).
+        spool_lag: the flow sees the lagged spool (static; see module doc).
+        spool_motion: x_s(t) of the lag, set by :meth:`prepared` (not a
+            parameter; ``None`` until then).
         initial_position: x_p(0) [m]; initial_velocity: ẋ_p(0) [m/s];
         initial_pressures: (P_1(0), P_2(0)) [Pa].
     """
@@ -93,6 +101,7 @@ class EffectPlant(AbstractSystem):
     initial_position: ArrayLike = 0.0
     initial_velocity: ArrayLike = 0.0
     initial_pressures: ArrayLike = (0.0, 0.0)
+    spool_motion: AbstractSignal | None = None
 
     state_names: ClassVar[tuple[str, ...]] = ("x_p", "v_p", "P_1", "P_2", "x_s")
     state_units: ClassVar[tuple[str, ...]] = ("m", "m/s", "Pa", "Pa", "m")
@@ -136,9 +145,19 @@ class EffectPlant(AbstractSystem):
         q_r = self.flow_coefficient * orifice_pressure_factor(p - self.supply.return_pressure, pt) * a_r
         return q_s - q_r
 
+    def _integrates_lag(self):
+        return self.spool_lag and self.spool_motion is None
+
+    def prepared(self):
+        """With ``spool_lag`` and a spline command: the exact lag response as ``spool_motion``."""
+        if self.spool_lag and isinstance(self.command, CubicSplineSignal):
+            motion = LaggedSpline.of(self.command, self.spool_time_constant)
+            return eqx.tree_at(lambda p: p.spool_motion, self, motion, is_leaf=lambda x: x is None)
+        return self
+
     def effective_spool(self, t, y):
         if self.spool_lag:
-            return y[4]
+            return y[4] if self.spool_motion is None else self.spool_motion(t)
         xc, dxc = jax.jvp(self.command, (jnp.asarray(t, float),), (jnp.ones_like(t, float),))
         return xc - self.spool_time_constant * dxc
 
@@ -160,7 +179,7 @@ class EffectPlant(AbstractSystem):
             p, self.air_pressure_floor)
         dp = net / (inv_beta * cyl.chamber_volumes(x))
         a = self.load.acceleration(x, v, cyl.net_force(p, v))
-        if self.spool_lag:
+        if self._integrates_lag():
             tau = jnp.where(self.spool_time_constant > 0, self.spool_time_constant, 1.0)
             dxs = (self.command(t) - y[4]) / tau
         else:
