@@ -63,6 +63,8 @@ def test_weak_effect_cannot_tell_or_none():
 
 
 def test_score_statistic_against_finite_differences():
+    from hydrajax.workflows.fitting.parameters import ParameterSet
+
     curves = generate_bench_curves({"pilot_leakage": {"Q_p": 1e-6}}, seed=2, points=200)
     model = StaticBenchModel(lk.symmetric_model(lk.LeakageParameters(*START)))
     chans = [c.channel(1.0) for c in curves.values()]
@@ -70,11 +72,12 @@ def test_score_statistic_against_finite_differences():
     base = fit(model, params, chans, DEFAULT_STATIC_FIT)
     effs = static_effects(curves, 0.025, ["pilot_leakage"])
     n = sum(c.x.size for c in curves.values())
-    (s,) = score_tests(base.model, params, effs, chans, n)
+    from hydrajax.workflows.diagnosis.core import full_parameters
+
+    full = ParameterSet.resolve(base.model, full_parameters(params, effs))
+    (s,) = score_tests(base.model, full, np.arange(len(full)) < len(params), effs, chans, n)
 
     # independent: central differences of the residual vector, then g^T I^-1 g
-    from hydrajax.workflows.fitting.parameters import ParameterSet
-
     pset = ParameterSet.resolve(base.model, params)
     th = pset.read(base.model)
 

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import gammaincc
 
-from ..fitting import FitParameter, FitSettings, best_fit, fit, fit_many
+from ..fitting import fit
 from ..fitting.parameters import ParameterSet
 
 #: Score test level: an effect is a candidate when P(χ²_q > LM) < this.
@@ -44,58 +44,75 @@ def residual_vector(model, channels):
     return jnp.concatenate([c.residuals(model).ravel() for c in channels])
 
 
+def full_parameters(base_params, library):
+    """The parameter set of a diagnosis: the baseline's, then every effect's in the library.
+
+    A diagnosis tracks which of them are free (the baseline's and those of the
+    effects added so far; the others are held at their off value in the model).
+    The score test differentiates with respect to all of them in one pass, with
+    one compiled program per model structure whichever candidates are tested;
+    each fit adjusts only the free ones and those of the candidate refitted
+    (:func:`free_parameters`)."""
+    return list(base_params) + [p for e in library for p in e.fit_parameters()]
+
+
+def free_parameters(pset: ParameterSet, free) -> list:
+    """The :class:`FitParameter` list of the ``free`` entries of ``pset``, in order."""
+    return [p for p, f in zip(pset.parameters, np.asarray(free, bool)) if f]
+
+
+def effect_columns(pset: ParameterSet, effect, score_only=False) -> list[int]:
+    """Indices of ``effect``'s parameters in ``pset`` (only the score-tested ones)."""
+    return [pset.names.index(f"{effect.name}.{p.name}") for p in effect.parameters
+            if p.score or not score_only]
+
+
 @eqx.filter_jit
-def _score_jacobian(model, base_pset, effect_pset, channels, theta_b, theta_off):
-    sb = base_pset.s_from_theta(theta_b)
+def _jacobian(model, pset, channels, theta):
+    """Weighted residuals r and their Jacobian with respect to s (scaled θ) at ``theta``."""
+    def f(s):
+        r = residual_vector(pset.insert(model, pset.theta_from_s(s)), channels)
+        return r, r
 
-    def f(s, z):
-        m = base_pset.insert(model, base_pset.theta_from_s(s))
-        m = effect_pset.insert(m, theta_off + z * jnp.asarray(
-            [p.typical_value for p in effect_pset.parameters]))
-        return residual_vector(m, channels)
-
-    z0 = jnp.zeros_like(theta_off)
-    r = f(sb, z0)
-    jb, je = jax.jacfwd(f, argnums=(0, 1))(sb, z0)
-    return r, jb, je
+    jac, r = jax.jacfwd(f, has_aux=True)(pset.s_from_theta(theta))
+    return r, jac
 
 
-def score_tests(model, base_params, effects, channels, n_train):
+def score_tests(model, pset: ParameterSet, free, effects, channels, n_train):
     """Score statistic of every effect at strength 0 around the calibrated ``model``.
 
-    Returns a list of dicts (one per effect): ``score`` (LM, known noise),
-    ``score_scaled`` (LM over the baseline reduced χ²), ``dof``, ``p_value``
-    (of the scaled statistic), ``one_step`` (Gauss–Newton estimate of the
-    effect's parameters, θ units)."""
-    params = [p for e in effects for p in e.parameters if p.score]
-    owners = [e.name for e in effects for p in e.parameters if p.score]
-    if not params:
-        return []
-    base_pset = ParameterSet.resolve(model, base_params)
-    eff_pset = ParameterSet.resolve(model, [FitParameter(f"{o}.{p.name}", p.target, None, None,
-                                                         "linear", p.unit, p.typical)
-                                            for o, p in zip(owners, params)])
-    theta_b = jnp.asarray(base_pset.read(model))
-    theta_off = jnp.asarray([p.off for p in params], float)
-    m_off = eff_pset.insert(model, theta_off)
-    r, jb, je = (np.asarray(a) for a in _score_jacobian(m_off, base_pset, eff_pset,
-                                                        tuple(channels), theta_b, theta_off))
+    ``pset`` holds the baseline and the effects' parameters (:func:`full_parameters`),
+    ``free`` marks the ones fitted so far; each effect in ``effects`` must be off
+    (held at its off value) in ``model``.
+
+    Returns a list of dicts (one per effect with a score parameter): ``score``
+    (LM, known noise), ``score_scaled`` (LM over the baseline reduced χ²),
+    ``dof``, ``p_value`` (of the scaled statistic), ``one_step`` (Gauss–Newton
+    estimate of the effect's score parameters, θ units)."""
+    free = np.asarray(free, bool)
+    theta = pset.read(model)
+    r, jac = (np.asarray(a) for a in _jacobian(model, pset, tuple(channels), jnp.asarray(theta)))
+    jb = jac[:, free]
     rss_b = _rss_after_step(r, jb)
     dof_b = max(n_train - jb.shape[1], 1)
     s2 = max(float(r @ r) / dof_b, 1e-300)
+    s_now = np.asarray(pset.s_from_theta(jnp.asarray(theta)))
     out = []
     for e in effects:
-        cols = [i for i, o in enumerate(owners) if o == e.name]
+        cols = effect_columns(pset, e, score_only=True)
         if not cols:
             continue
-        j = np.concatenate([jb, je[:, cols]], axis=1)
+        if np.any(free[cols]):
+            raise ValueError(f"score_tests: effect {e.name!r} is already free in the model")
+        j = np.concatenate([jb, jac[:, cols]], axis=1)
         lm = max(rss_b - _rss_after_step(r, j), 0.0)
         step = _gn_step(r, j)[jb.shape[1]:]
-        typ = np.asarray([params[i].typical for i in cols])
+        s_new = s_now.copy()
+        s_new[cols] += step
+        one = np.asarray(pset.theta_from_s(jnp.asarray(s_new)))[cols]
         q = len(cols)
         out.append({"effect": e.name, "score": lm, "score_scaled": lm / s2, "dof": q,
-                    "p_value": chi2_sf(lm / s2, q),
-                    "one_step": (np.asarray([params[i].off for i in cols]) + step * typ).tolist(),
+                    "p_value": chi2_sf(lm / s2, q), "one_step": one.tolist(),
                     "reduced_chi2_baseline": s2})
     return out
 
@@ -164,19 +181,16 @@ def bic(chi2, n_params, n):
     return chi2 + n_params * math.log(max(n, 2))
 
 
-def calibrate(model, params, channels, settings: FitSettings):
-    """Fit ``params`` (the baseline calibration, or baseline + effects)."""
-    return fit(model, params, channels, settings)
+def refit_with(model, pset: ParameterSet, free, effect, channels, settings, start=None,
+               prior=None):
+    """Full refit of the ``free`` parameters plus ``effect``'s from ``start`` (θ of the
+    effect's score parameters; others from their ``start``).
 
-
-def refit_with(model, base_params, effect, channels, settings, start=None, prior=None):
-    """Full refit of ``base_params`` plus ``effect``'s parameters from ``start`` (θ of the effect).
-
-    With ``prior`` (θ of ``base_params`` before calibration, e.g. the rig's
-    nominal values) two starts are solved in one vmapped call — from the
-    calibrated baseline and from the prior — and the better fit is kept: a
-    baseline calibrated without the effect may have absorbed it into distorted
-    values from which the refit cannot escape."""
+    With ``prior`` (θ of the first ``len(prior)`` parameters before calibration,
+    e.g. the rig's nominal values) a second fit starts from there and the better
+    converged one is kept: a baseline calibrated without the effect may have
+    absorbed it into distorted values from which the refit cannot escape. Both
+    fits reuse the compiled program of every other fit of ``pset``."""
     # one_step only covers the score parameters: fill the rest with their start
     it = iter(start if start is not None else [])
     values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
@@ -184,17 +198,24 @@ def refit_with(model, base_params, effect, channels, settings, start=None, prior
     m = effect.with_values(model, values)
     if effect.refit_variant is not None:
         m = effect.refit_variant(m)
-    params = list(base_params) + effect.fit_parameters()
-    pset = ParameterSet.resolve(m, params)
+    free = np.asarray(free, bool).copy()
+    free[effect_columns(pset, effect)] = True
     # a calibrated value may sit on its bound (e.g. a damping driven to its lower
     # bound to mimic a deadzone); a start must lie strictly inside
-    a = strictly_inside(pset, pset.read(m))
-    if prior is None:
-        return fit(m, pset, channels, settings, initial=a)
-    b = a.copy()
-    b[:len(prior)] = prior
-    b = strictly_inside(pset, b)
-    return best_fit(fit_many(m, pset, channels, settings, starts=np.stack([a, b])))
+    sub = ParameterSet.resolve(m, free_parameters(pset, free))
+    a = strictly_inside(sub, sub.read(m))
+    fits = [fit(m, sub, channels, settings, initial=a)]
+    if prior is not None:  # the baseline parameters come first in both sets
+        b = a.copy()
+        b[:len(prior)] = prior
+        fits.append(fit(m, sub, channels, settings, initial=strictly_inside(sub, b)))
+    return best_of(fits)
+
+
+def best_of(fits):
+    """The converged fit of lowest cost (the lowest cost when none converged)."""
+    ok = [f for f in fits if bool(f.converged)] or list(fits)
+    return min(ok, key=lambda f: float(f.cost))
 
 
 #: Relative margin (of a parameter's typical value) by which a start is moved off a bound.

@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ...kernel.solver import SolverSettings
 from ..fitting import FitParameter, FitSettings
 from .effects import system_effects
 from .localise import localise_time_series
 from .rig import RIG_PARAMETERS
-from .timeseries import DEFAULT_SIGMA, time_series_channel
+from .timeseries import DEFAULT_SIGMA, integration_error, time_series_channel
 from .workflow import diagnose
 
-#: Simulation settings of the fits (scaled atol: 1e-7 of S/2 and of P_S; tighter
-#: settings changed the noise-normalised gaps by < 1e-4 on the test rig).
-DEFAULT_SOLVER = SolverSettings("tsit5", 1e-5, 1e-7, 50_000)
+#: Fewest RK4 steps per sample interval. On the test rig (f_h = 95 Hz) 8 steps
+#: keep the fixed-step prediction within 0.1 σ of a tight adaptive solve for
+#: every effect of the library, on the 250 Hz multisine and the 800 Hz
+#: resonance excitation alike (Coulomb friction, the least smooth, sets it).
+MIN_SUBSTEPS = 8
+#: The report warns when the integration error exceeds this (in σ).
+INTEGRATION_TOLERANCE = 0.25
 DEFAULT_FIT = FitSettings(rtol=1e-6, atol=1e-8, max_steps=100, covariance="sigma")
 
 
@@ -42,11 +47,23 @@ def baseline_parameters(rig, plant):
     return out
 
 
-def start_plant(rig, data, n_avg=8):
-    """The baseline plant driven by the data's x_v, starting at the first rows' mean state."""
-    n = min(n_avg, data.t.size)
-    plant = rig.plant(data.command(), initial_position=float(np.mean(data.xp[:n])),
-                      initial_pressures=(float(np.mean(data.P1[:n])), float(np.mean(data.P2[:n]))))
+#: Rows averaged for the initial state of a record (at rest).
+INITIAL_ROWS = 8
+
+
+def plant_for(rig, data):
+    """The rig's baseline plant driven by the data's x_v spline, starting at rest at the
+    mean of the first :data:`INITIAL_ROWS` rows' x_p, P_1, P_2 (what ``predict`` uses)."""
+    n = min(INITIAL_ROWS, data.t.size)
+    return rig.plant(data.command(), initial_position=float(np.mean(data.xp[:n])),
+                     initial_pressures=(float(np.mean(data.P1[:n])),
+                                        float(np.mean(data.P2[:n]))))
+
+
+def start_plant(rig, data):
+    """:func:`plant_for`, with parameters on a zero lower bound moved strictly inside
+    (the start of the calibration)."""
+    plant = plant_for(rig, data)
     from ..fitting.parameters import ParameterSet
 
     for p in baseline_parameters(rig, plant):
@@ -55,8 +72,21 @@ def start_plant(rig, data, n_avg=8):
     return plant
 
 
+def default_substeps(data, rig) -> int:
+    """RK4 steps per sample: :data:`MIN_SUBSTEPS`, more when ω_h h would exceed 0.5.
+
+    ω_h is the rig's hydraulic natural frequency at mid-stroke and h the step;
+    RK4 is stable to ω h ≈ 2.8 on an undamped mode, and at 0.5 its phase
+    error per step, (ω h)⁵/120, is 3e-4 rad."""
+    from .generator import hydraulic_frequency
+
+    dt = float(np.max(np.diff(data.t))) if data.t.size > 1 else 0.0
+    omega = 2 * math.pi * hydraulic_frequency(rig)
+    return max(MIN_SUBSTEPS, math.ceil(omega * dt / 0.5))
+
+
 def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fraction=0.3,
-                         solver: SolverSettings = DEFAULT_SOLVER,
+                         substeps: int | None = None,
                          fit_settings: FitSettings = DEFAULT_FIT, refit_top=2, max_effects=3,
                          log=None):
     """Find the missing effect(s) in ``data`` (a :class:`TimeSeries`) of ``rig``.
@@ -65,21 +95,38 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
         effects: candidate names (default: the whole system library).
         sigma: noise levels ``{"x_p": m, "P_1": Pa, "P_2": Pa}`` (default 1 µm, 20 kPa).
         heldout_fraction: the last part of the record used only to confirm a choice.
+        substeps: RK4 steps per sample interval of every simulation in the fits
+            (default :func:`default_substeps`). The report's ``integration_error``
+            compares the baseline and final predictions with a tight adaptive
+            solve (max over samples, in σ); above ``INTEGRATION_TOLERANCE`` a
+            line in ``warnings`` asks for more steps.
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
     plus ``prediction`` callables for plotting."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     plant = start_plant(rig, data)
-    channel, held = time_series_channel(data, solver, sigma, heldout_fraction)
+    substeps = default_substeps(data, rig) if substeps is None else substeps
+    channel, held = time_series_channel(data, substeps, sigma, heldout_fraction)
     n_train = int(np.sum(~held))
     cands = system_effects(rig, effects)
 
     def locate(model):
         return localise_time_series(data, np.asarray(channel.predict(model)), sigma, rig)
 
+    # the whole library rides along (held off) so that every candidate set shares
+    # one compiled fit
     rep = diagnose(plant, baseline_parameters(rig, plant), cands, [channel], [held],
-                   fit_settings, n_train, refit_top=refit_top, max_effects=max_effects,
-                   locate=locate, log=log)
+                   fit_settings, n_train, library=system_effects(rig), refit_top=refit_top,
+                   max_effects=max_effects, locate=locate, log=log)
     rep["channel"] = channel
     rep["heldout"] = held
+    rep["substeps"] = substeps
+    rep["integration_error"] = {k: integration_error(m, data, substeps, sigma)
+                                for k, m in rep["models"].items()}
+    worst = max(v for e in rep["integration_error"].values() for v in e.values())
+    rep.setdefault("warnings", [])
+    if not worst <= INTEGRATION_TOLERANCE:
+        rep["warnings"].append(
+            f"the fixed-step prediction is up to {worst:.3g} sigma from a tight adaptive "
+            f"solve (substeps = {substeps}): rerun with more substeps")
     return rep

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 
-import diffrax
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 from ..._checks import ParameterError
 from ...components.inputs.cubic_spline import CubicSplineSignal
+from ...kernel.fixed_step import simulate_fixed_step
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ..fitting import Channel
@@ -65,11 +65,26 @@ class TimeSeries:
         return CubicSplineSignal.through(self.t - self.t[0], self.xv)
 
 
-def _predict(model, inputs):
-    ts, settings = inputs
-    res = simulate(model, ts, settings, adjoint=diffrax.ForwardMode())
-    y = res.states[:, jnp.asarray([0, 2, 3])]
-    return jnp.where(jnp.isfinite(y), y, 0.0)
+#: The adaptive reference of :func:`integration_error` (tighter than any fit needs).
+REFERENCE_SETTINGS = SolverSettings("tsit5", 1e-9, 1e-11, 400_000)
+
+STATE_COLUMNS = (0, 2, 3)  # x_p, P_1, P_2 in the plant state (x_p, v_p, P_1, P_2, ...)
+
+
+def integration_error(model, data: TimeSeries, substeps: int, sigma=None) -> dict:
+    """max |fixed-step − adaptive reference| / σ per channel at the sample times.
+
+    The fits integrate with RK4 at ``substeps`` steps per sample interval; this
+    compares that prediction of ``model`` with :func:`hydrajax.kernel.simulate`
+    at :data:`REFERENCE_SETTINGS`. Values well below 1 mean the step count does
+    not bias the fit or the gap."""
+    sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
+    ts = jnp.asarray(data.t - data.t[0])
+    fixed = np.asarray(simulate_fixed_step(model, ts, substeps).states)[:, STATE_COLUMNS]
+    ref = simulate(model, ts, REFERENCE_SETTINGS)
+    exact = np.asarray(ref.states)[:, STATE_COLUMNS]
+    err = np.max(np.abs(fixed - exact), axis=0) / np.asarray([sigma[c] for c in CHANNELS])
+    return {c: float(e) if np.isfinite(e) else float("inf") for c, e in zip(CHANNELS, err)}
 
 
 def heldout_mask(n: int, fraction: float) -> np.ndarray:
@@ -81,23 +96,29 @@ def heldout_mask(n: int, fraction: float) -> np.ndarray:
     return held
 
 
-def time_series_channel(data: TimeSeries, settings: SolverSettings, sigma=None,
-                        heldout_fraction=0.3):
-    """(channel, held-out mask (n, 3)) for ``data``; held-out rows get weight 0."""
+def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fraction=0.3):
+    """(channel, held-out mask (n, 3)) for ``data``; held-out rows get weight 0.
+
+    The channel's prediction integrates the model with RK4 at ``substeps`` steps
+    per sample interval (:func:`hydrajax.kernel.fixed_step.simulate_fixed_step`):
+    it compiles in seconds where the adaptive solve takes minutes inside a
+    least-squares fit, and it is differentiated in forward mode at the cost of
+    one extra pass. Check the choice with :func:`integration_error`."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     n = data.t.size
     held = heldout_mask(n, heldout_fraction)
     held2 = np.repeat(held[:, None], 3, axis=1)
     sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), (n, 3)).copy()
-    ch = Channel(",".join(CHANNELS), _StatesPrediction(settings), jnp.asarray(data.t - data.t[0]),
+    ch = Channel(",".join(CHANNELS), _StatesPrediction(substeps), jnp.asarray(data.t - data.t[0]),
                  data.observed, sig, (~held2).astype(float), "m,Pa,Pa")
     return ch, held2
 
 
 class _StatesPrediction(eqx.Module):
-    """Simulated (x_p, P_1, P_2) at the save times, (n, 3)."""
+    """Simulated (x_p, P_1, P_2) at the save times, (n, 3); non-finite values read as 0."""
 
-    settings: SolverSettings
+    substeps: int = eqx.field(static=True)
 
     def __call__(self, model, ts):
-        return _predict(model, (ts, self.settings))
+        y = simulate_fixed_step(model, ts, self.substeps).states[:, jnp.asarray(STATE_COLUMNS)]
+        return jnp.where(jnp.isfinite(y), y, 0.0)

@@ -29,10 +29,20 @@ The answer (``effect``):
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from .core import BIC_STRONG, SCORE_LEVEL, bic, evaluate, refit_with, score_tests
+from .core import (BIC_STRONG, SCORE_LEVEL, bic, effect_columns, evaluate, free_parameters,
+                   full_parameters, refit_with, score_tests)
 from ..fitting import fit
+from ..fitting.parameters import ParameterSet
+
+#: Step budget of a candidate's refit (each of its starts). A start in the wrong
+#: basin (a baseline that absorbed a spool lag into β and b) drives the strength
+#: towards its off value, where the bound map keeps the solver from converging;
+#: refits from a good start converge in 10–25 steps on the test rigs.
+REFIT_MAX_STEPS = 50
 
 #: An added effect whose strengths all end within this many standard errors of
 #: their off value is reported as ``pruned`` (not significant in the final model).
@@ -46,7 +56,7 @@ def _params_report(result):
 
 
 def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train, *,
-             refit_top=2, max_effects=3, locate=None, log=None, use_prior=True):
+             library=None, refit_top=2, max_effects=3, locate=None, log=None, use_prior=True):
     """Run the loop (module doc). ``locate(model) -> findings`` describes the residuals.
 
     Returns a dict: ``effect``, ``effects``, ``ranking`` (per round, every
@@ -56,15 +66,28 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     ``where`` (localisation of the baseline residuals), ``parameters`` (final
     fit), ``suspects``/``alternatives``, and ``models`` (baseline and final, for plots).
 
+    ``library`` (default ``effects``) are the effects whose parameters the
+    score test carries (:func:`.core.full_parameters`; the candidates must be
+    among them, off in ``model``): diagnoses with the same library, baseline and
+    model structure share its compiled program whichever candidates they test.
+
     With ``use_prior`` every refit also starts from the uncalibrated values of
     the baseline parameters in ``model`` (see :func:`.core.refit_with`)."""
     say = log or (lambda *a: None)
     channels = tuple(channels)
-    params = list(base_params)
-    from ..fitting.parameters import ParameterSet
-
-    prior = ParameterSet.resolve(model, params).read(model)
-    base = fit(model, params, channels, fit_settings)
+    library = list(effects) if library is None else list(library)
+    missing = sorted({e.name for e in effects} - {e.name for e in library})
+    if missing:
+        raise ValueError(f"diagnose: candidates {missing} are not in the library "
+                         f"{[e.name for e in library]}")
+    pset = ParameterSet.resolve(model, full_parameters(base_params, library))
+    n_base = len(base_params)
+    free = np.zeros(len(pset), bool)
+    free[:n_base] = True
+    prior = pset.read(model)[:n_base]
+    base = fit(model, free_parameters(pset, free), channels, fit_settings)
+    refit_settings = dataclasses.replace(
+        fit_settings, max_steps=min(fit_settings.max_steps, REFIT_MAX_STEPS))
     say(f"baseline: {base.message}, reduced chi2 {float(base.reduced_chi2):.4g}")
     current, current_fit = base.model, base
     ev0 = evaluate(current, channels, masks)
@@ -74,7 +97,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     verdict = None
     for round_ in range(max_effects):
         ev = evaluate(current, channels, masks)
-        scores = score_tests(current, params, remaining, channels, n_train)
+        scores = score_tests(current, pset, free, remaining, channels, n_train)
         scores.sort(key=lambda s: -s["score_scaled"])
         sig = [s for s in scores if s["p_value"] < SCORE_LEVEL]
         say(f"round {round_ + 1}: scores " + ", ".join(
@@ -87,14 +110,12 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
             break
         refits = []
         by_name = {e.name: e for e in remaining}
-        k_now = len(params)
+        k_now = int(np.sum(free))
         bic_now = bic(ev.chi2_train, k_now, n_train)
         for s in sig[:refit_top]:
             eff = by_name[s["effect"]]
-            pr = np.concatenate([prior, ParameterSet.resolve(current, params).read(current)[
-                len(prior):]]) if use_prior else None
-            r = refit_with(current, params, eff, channels, fit_settings, start=s["one_step"],
-                           prior=pr)
+            r = refit_with(current, pset, free, eff, channels, refit_settings, start=s["one_step"],
+                           prior=prior if use_prior else None)
             e2 = evaluate(r.model, channels, masks)
             d_bic = bic(e2.chi2_train, k_now + len(eff.parameters), n_train) - bic_now
             d_held = e2.chi2_heldout - ev.chi2_heldout
@@ -116,7 +137,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
         d_bic, _, eff, r = ok[0]
         alternatives[eff.name] = [x[2].name for x in ok[1:] if x[0] - d_bic < BIC_STRONG]
         added.append(eff.name)
-        params = params + eff.fit_parameters()
+        free[effect_columns(pset, eff)] = True
         current, current_fit = r.model, r
         remaining = [e for e in remaining if e.name != eff.name]
         if not remaining:
