@@ -42,6 +42,9 @@ def register(subparsers) -> None:
     p.add_argument("--flow-pressure-drop", default="1000 psi",
                    help="bench: valve drop of the flow test (default 1000 psi)")
     p.add_argument("--rated-current", default="25 mA", help="bench: rated current (default 25 mA)")
+    p.add_argument("--substeps", type=int, default=None,
+                   help="time series: RK4 steps per sample interval in the fits (default: "
+                        "8, more for a coarse sampling of a fast rig)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run_diagnose)
 
@@ -57,7 +60,8 @@ def _json_default(o):
 def _clean(rep):
     keep = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after", "gap_train_before",
             "gap_train_after", "channel_gap_before", "channel_gap_after", "where", "parameters",
-            "baseline_parameters", "suspects", "alternatives", "score_level", "bic_threshold")
+            "baseline_parameters", "suspects", "alternatives", "score_level", "bic_threshold",
+            "substeps", "integration_error", "warnings")
     return {k: rep[k] for k in keep if k in rep}
 
 
@@ -82,7 +86,9 @@ def _run_series(args, names):
 
     rig = read_rig(args.rig)
     data = read_time_series(args.data, supply_pressure=rig.PS)
-    rep = diagnose_time_series(data, rig, effects=names, log=print)
+    if args.substeps is not None and args.substeps < 1:
+        raise DataError(f"--substeps {args.substeps}: expected an integer >= 1")
+    rep = diagnose_time_series(data, rig, effects=names, substeps=args.substeps, log=print)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     doc = _clean(rep) | {"data": str(args.data), "rig": str(args.rig),
@@ -145,6 +151,8 @@ def _print(rep):
     print(f"gap before {rep['gap_before']:.4g}, after {rep['gap_after']:.4g} (held-out)")
     for w in rep["where"]:
         print("  " + w["statement"])
+    for w in rep.get("warnings", []):
+        print(f"warning: {w}")
 
 
 # --- model files -----------------------------------------------------------------
@@ -174,7 +182,13 @@ def write_system_model(path, rig, model, rep):
               "air_content": model.air_content, "spool_time_constant": model.spool_time_constant}
     lines += [f"{k} = {_toml(float(np.asarray(v)))}" for k, v in fields.items()]
     lines += [f"spool_lag = {_toml(bool(model.spool_lag))}",
-              f"effects = {_toml(list(rep['effects']))}", ""]
+              f"effects = {_toml(list(rep['effects']))}", "",
+              "# the state at the first row fitted to the diagnosed record",
+              "# (`predict --initial-state model`)", "[initial]"]
+    p0 = np.broadcast_to(np.asarray(model.initial_pressures, float), (2,))
+    lines += [f"x_p = {_toml(float(np.asarray(model.initial_position)))}",
+              f"v_p = {_toml(float(np.asarray(model.initial_velocity)))}",
+              f"P_1 = {_toml(float(p0[0]))}", f"P_2 = {_toml(float(p0[1]))}", ""]
     Path(path).write_text("\n".join(lines) + "\n")
 
 
@@ -214,11 +228,15 @@ def run_predict_diagnosed(args) -> int:
 
     raw = tomllib.loads(Path(args.model).read_text())
     if raw["format"] == STATIC_FORMAT:
+        if args.initial_state != "data":
+            print(f"hydrajax predict: {args.model}: --initial-state applies to time-series "
+                  "models only (this is a static valve model)", file=sys.stderr)
+            return 2
         return _predict_static(args, raw)
     from ..kernel.simulate import simulate
     from ..workflows.diagnosis.data import DataError, read_time_series
     from ..workflows.diagnosis.rig import Rig
-    from ..workflows.diagnosis.system import DEFAULT_SOLVER
+    from ..workflows.diagnosis.timeseries import REFERENCE_SETTINGS
 
     r = dict(raw["rig"])
     r["fit"] = tuple(r["fit"])
@@ -232,7 +250,21 @@ def run_predict_diagnosed(args) -> int:
     plant = _system_from(rig, m, data)
     import jax.numpy as jnp
 
-    res = simulate(plant, jnp.asarray(data.t - data.t[0]), DEFAULT_SOLVER)
+    if args.initial_state == "model":
+        import equinox as eqx
+
+        x0 = raw.get("initial")
+        if not isinstance(x0, dict) or not {"x_p", "v_p", "P_1", "P_2"} <= set(x0):
+            print(f"hydrajax predict: {args.model}: --initial-state model needs an [initial] "
+                  "table with x_p, v_p, P_1, P_2 (written by `hydrajax diagnose`)",
+                  file=sys.stderr)
+            return 2
+        plant = eqx.tree_at(lambda p: (p.initial_position, p.initial_velocity,
+                                       p.initial_pressures), plant,
+                            (jnp.asarray(float(x0["x_p"])), jnp.asarray(float(x0["v_p"])),
+                             jnp.asarray([float(x0["P_1"]), float(x0["P_2"])])))
+
+    res = simulate(plant, jnp.asarray(data.t - data.t[0]), REFERENCE_SETTINGS)
     y = np.asarray(res.states)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     with open(args.out, "w", newline="") as f:
@@ -249,8 +281,9 @@ def _system_from(rig, m, data):
     import equinox as eqx
     import jax.numpy as jnp
 
-    plant = rig.plant(data.command(), initial_position=float(data.xp[0]),
-                      initial_pressures=(float(data.P1[0]), float(data.P2[0])))
+    from ..workflows.diagnosis.system import plant_for
+
+    plant = plant_for(rig, data)
     vals = {"flow_coefficient": m["alpha"], "lap": m["lap"], "null_opening": m["null_opening"],
             "leakage_gain": m["leakage_gain"], "air_content": m["air_content"],
             "spool_time_constant": m["spool_time_constant"]}

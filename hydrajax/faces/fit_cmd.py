@@ -58,6 +58,10 @@ def register(subparsers) -> None:
     q.add_argument("--out", type=Path, required=True, help="output CSV")
     q.add_argument("--column", default=None, help="input column holding the current "
                    "(default: the first column whose unit is a current)")
+    q.add_argument("--initial-state", choices=("data", "model"), default="data",
+                   help="diagnosed time-series model: start from the mean of the input's first "
+                        "rows (data, default) or from the state fitted to the diagnosed record "
+                        "(model, to reproduce the diagnosis on that record)")
     q.set_defaults(func=run_predict)
 
 
@@ -360,6 +364,10 @@ def run_predict(args) -> int:
 
     if is_diagnosed_model(args.model):  # written by `hydrajax diagnose`
         return run_predict_diagnosed(args)
+    if args.initial_state != "data":
+        print(f"hydrajax predict: {args.model}: --initial-state applies to models written by "
+              "`hydrajax diagnose` from a time series only", file=sys.stderr)
+        return 2
     if is_actuator_model(args.model):  # a fitted actuator model: simulate the input file
         return run_actuator_predict(args)
     try:
