@@ -88,9 +88,10 @@ def test_lagged_spline_is_the_exact_lag_response():
     t = np.linspace(0.0, 0.2, 41)
     x = 1e-3 * np.sin(2 * np.pi * 7 * t) + 4e-4 * np.cos(2 * np.pi * 23 * t)
     spline = hj.components.inputs.CubicSplineSignal.through(t, x)
+    command = jax.jit(lambda s: spline(s))  # one dispatch per LSODA call
     for tau in (2e-5, 1e-3, 2e-2):  # far below, at and above the knot spacing (5 ms)
         lag = hj.components.inputs.LaggedSpline.of(spline, tau)
-        sol = solve_ivp(lambda s, y: (float(spline(s)) - y) / tau, (0.0, 0.25), [x[0]],
+        sol = solve_ivp(lambda s, y: (float(command(s)) - y) / tau, (0.0, 0.25), [x[0]],
                         method="LSODA", rtol=1e-12, atol=1e-16, dense_output=True)
         tt = np.linspace(0.0, 0.25, 307)  # past the last knot too
         got = np.asarray(jax.vmap(lag)(jnp.asarray(tt)))

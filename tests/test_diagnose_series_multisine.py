@@ -1,0 +1,117 @@
+"""Time-series diagnosis on the multi-sine record (0.8 s at 250 Hz): the motion effects.
+
+Every effect named in each of three seeds here; ``-m expensive`` runs ten seeds
+and asks for the issue's 9 of 10. See ``hidden_effects`` for the rig and noise."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hidden_effects import (MULTISINE, RIG, RIG_TOML, TEN_SEEDS, check_named, diagnose_seeds,
+                            share_named)
+from hydrajax.workflows.diagnosis.generator import generate_seeds
+
+# (hidden effect, its strength, rival candidates)
+CASES = [
+    ("coulomb_friction", {"mu": 200.0}, ["cylinder_leakage"]),      # 4 % of P_S A
+    ("valve_lap", {"lap": -3e-5}, ["valve_leakage"]),                # 3 % of L overlap
+    ("valve_leakage", {"x0": 2e-5, "k": 0.3}, ["valve_lap"]),        # x_0 = 2 % of L
+]
+NONE_CANDIDATES = ["coulomb_friction", "cylinder_leakage", "valve_lap"]
+
+
+@pytest.mark.parametrize("name, strength, rivals", CASES, ids=[c[0] for c in CASES])
+def test_hidden_effect_is_named_in_every_seed(name, strength, rivals):
+    for rep in diagnose_seeds({name: strength}, MULTISINE, [name] + rivals):
+        check_named(rep, name, strength)
+
+
+def test_clean_data_answers_none():
+    for rep in diagnose_seeds({}, MULTISINE, NONE_CANDIDATES):
+        assert rep["effect"] == "none"
+        assert rep["effects"] == []
+        assert rep["gap_after"] < 1.3
+
+
+def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine():
+    # On a mass-damper load P_L ~ (b v + m a)/A, so a cross-port leak R_ip P_L takes
+    # R_ip b/A^2 off the flow gain (absorbed by alpha) and acts as a spool lag
+    # tau = R_ip m/A^2 (0.16 ms here) as long as compressibility plays no part: on the
+    # slow multisine the two fit alike and the report must name one and list the
+    # other in "alternatives" (the resonance record tells them apart)
+    R_ip = 2e-12
+    tau_equiv = R_ip * RIG.m / RIG.A1 ** 2
+    other = {"cylinder_leakage": "spool_dynamics", "spool_dynamics": "cylinder_leakage"}
+    for rep in diagnose_seeds({"cylinder_leakage": {"R_ip": R_ip}}, MULTISINE,
+                              ["cylinder_leakage", "spool_dynamics"]):
+        assert rep["effect"] in other
+        assert other[rep["effect"]] in rep["alternatives"][rep["effect"]]
+        if rep["effect"] == "spool_dynamics":
+            assert rep["parameters"]["spool_dynamics.tau"]["value"] == pytest.approx(
+                tau_equiv, rel=0.3)
+        assert rep["gap_after"] < 1.3
+
+
+def test_two_hidden_effects_are_both_found():
+    hidden = {"coulomb_friction": {"mu": 200.0}, "valve_lap": {"lap": -3e-5}}
+    for rep in diagnose_seeds(hidden, MULTISINE, ["coulomb_friction", "valve_lap",
+                                                  "cylinder_leakage"]):
+        assert sorted(rep["effects"]) == ["coulomb_friction", "valve_lap"]
+        assert rep["gap_after"] < 1.3
+        for name, strength in hidden.items():
+            for k, v in strength.items():
+                est = rep["parameters"][f"{name}.{k}"]
+                assert abs(est["value"] - v) < 5 * est["standard_error"] + 0.1 * abs(v)
+
+
+def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
+    # the written model must carry every fitted value: `predict --initial-state model`
+    # on the diagnosed record gives the held-out gap of the diagnosis (here with the
+    # adaptive solver instead of the fits' fixed-step RK4)
+    from hydrajax.faces.cli import main
+    from hydrajax.workflows.diagnosis.data import read_time_series, write_time_series
+    from hydrajax.workflows.diagnosis.timeseries import heldout_mask
+
+    kind, duration, rate = MULTISINE
+    (data,) = generate_seeds(RIG, kind, {"coulomb_friction": {"mu": 200.0}}, [5],
+                             duration=duration, rate=rate)
+    csv, rig = tmp_path / "record.csv", tmp_path / "rig.toml"
+    write_time_series(csv, data)
+    rig.write_text(RIG_TOML)
+    out = tmp_path / "diag"
+    assert main(["diagnose", str(csv), "--rig", str(rig), "--out", str(out), "--effects",
+                 "coulomb_friction,cylinder_leakage", "--no-figures"]) == 0
+    doc = json.loads((out / "diagnosis.json").read_text())
+    assert doc["effect"] == "coulomb_friction" and doc["gap_after"] < 1.3
+    assert doc["substeps"] == 8 and not doc["warnings"]
+    assert max(doc["integration_error"]["final"].values()) < 0.25  # sigma
+    held = heldout_mask(data.t.size, 0.3)
+
+    def heldout_gap(start):
+        pred_csv = tmp_path / f"predicted_{start}.csv"
+        assert main(["predict", str(out / "model.toml"), "--input", str(csv), "--out",
+                     str(pred_csv), "--initial-state", start]) == 0
+        pred = read_time_series(pred_csv, supply_pressure=RIG.PS)
+        np.testing.assert_array_equal(pred.t, data.t)
+        z = np.concatenate([(pred.xp - data.xp)[held] / 1e-6,
+                            (pred.P1 - data.P1)[held] / 2e4, (pred.P2 - data.P2)[held] / 2e4])
+        return float(np.sqrt(np.mean(z ** 2)))
+
+    assert heldout_gap("model") == pytest.approx(doc["gap_after"], rel=0.05)
+    # from the mean of the first rows (what a new record gets) the position integrates
+    # the start's small pressure error: still a finite prediction of every row
+    assert np.isfinite(heldout_gap("data"))
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("name, strength, rivals", CASES, ids=[c[0] for c in CASES])
+def test_named_in_nine_of_ten_seeds(name, strength, rivals):
+    reports = diagnose_seeds({name: strength}, MULTISINE, [name] + rivals, TEN_SEEDS)
+    assert share_named(reports, name) >= 0.9
+
+
+@pytest.mark.expensive
+def test_clean_data_answers_none_in_nine_of_ten_seeds():
+    reports = diagnose_seeds({}, MULTISINE, NONE_CANDIDATES, TEN_SEEDS)
+    assert share_named(reports, "none") >= 0.9
