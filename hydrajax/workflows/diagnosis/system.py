@@ -18,8 +18,14 @@ from .workflow import diagnose
 #: every effect of the library, on the 250 Hz multisine and the 800 Hz
 #: resonance excitation alike (Coulomb friction, the least smooth, sets it).
 MIN_SUBSTEPS = 8
-#: The report warns when the integration error exceeds this (in σ).
+#: The report warns when a model's integration error exceeds this (in σ) and
+#: :data:`INTEGRATION_SHARE` of that model's held-out gap.
 INTEGRATION_TOLERANCE = 0.25
+#: An integration error under this share of a model's misfit leaves its scores
+#: and ranking unchanged (a calibrated baseline that has absorbed a deadzone
+#: into a stiff β may sit far from the noise floor and need more steps than the
+#: final model).
+INTEGRATION_SHARE = 0.1
 DEFAULT_FIT = FitSettings(rtol=1e-6, atol=1e-8, max_steps=100, covariance="sigma")
 
 
@@ -98,8 +104,9 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
         substeps: RK4 steps per sample interval of every simulation in the fits
             (default :func:`default_substeps`). The report's ``integration_error``
             compares the baseline and final predictions with a tight adaptive
-            solve (max over samples, in σ); above ``INTEGRATION_TOLERANCE`` a
-            line in ``warnings`` asks for more steps.
+            solve (max over samples, in σ); above ``INTEGRATION_TOLERANCE`` and
+            ``INTEGRATION_SHARE`` of the model's gap a line in ``warnings`` asks
+            for more steps.
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
     plus ``prediction`` callables for plotting."""
@@ -123,10 +130,12 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
     rep["substeps"] = substeps
     rep["integration_error"] = {k: integration_error(m, data, substeps, sigma)
                                 for k, m in rep["models"].items()}
-    worst = max(v for e in rep["integration_error"].values() for v in e.values())
     rep.setdefault("warnings", [])
-    if not worst <= INTEGRATION_TOLERANCE:
-        rep["warnings"].append(
-            f"the fixed-step prediction is up to {worst:.3g} sigma from a tight adaptive "
-            f"solve (substeps = {substeps}): rerun with more substeps")
+    for k, gap in (("baseline", rep["gap_before"]), ("final", rep["gap_after"])):
+        worst = max(rep["integration_error"][k].values())
+        if not worst <= max(INTEGRATION_TOLERANCE, INTEGRATION_SHARE * gap):
+            rep["warnings"].append(
+                f"the {k} model's fixed-step prediction is up to {worst:.3g} sigma from a "
+                f"tight adaptive solve (held-out gap {gap:.3g}, substeps = {substeps}): "
+                "rerun with more substeps")
     return rep

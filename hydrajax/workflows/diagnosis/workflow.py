@@ -88,7 +88,9 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     base = fit(model, free_parameters(pset, free), channels, fit_settings)
     refit_settings = dataclasses.replace(
         fit_settings, max_steps=min(fit_settings.max_steps, REFIT_MAX_STEPS))
-    say(f"baseline: {base.message}, reduced chi2 {float(base.reduced_chi2):.4g}")
+    state = ("converged" if bool(base.converged) else
+             f"not converged in {int(base.num_steps)} steps ({base.message.split('.')[0]})")
+    say(f"baseline: {state}, reduced chi2 {float(base.reduced_chi2):.4g}")
     current, current_fit = base.model, base
     ev0 = evaluate(current, channels, masks)
     where = locate(current) if locate is not None else []
