@@ -125,8 +125,9 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
                                   converged=bool(r.converged),
                                   gap_heldout=e2.gap_heldout,
                                   estimates=dict(zip(r.names, np.asarray(r.estimates).tolist())))
+            note = "" if bool(r.converged) else f" (not converged in {int(r.num_steps)} steps)"
             say(f"  refit {eff.name}: dBIC {d_bic:.4g}, held-out dchi2 {d_held:.4g}, "
-                f"gap {e2.gap_heldout:.4g}")
+                f"gap {e2.gap_heldout:.4g}{note}")
             refits.append((d_bic, d_held, eff, r))
         ranking.append(sorted(rows.values(), key=lambda r: -r["score_scaled"]))
         ok = [x for x in refits if x[0] < -BIC_STRONG and x[1] < 0]
