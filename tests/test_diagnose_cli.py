@@ -87,3 +87,16 @@ def test_cli_exit_code_and_message(tmp_path, capsys):
     assert "needs --rig" in capsys.readouterr().err
     assert main(["diagnose", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "missing bench file" in capsys.readouterr().err
+
+
+def test_bad_options_refused(tmp_path, capsys):
+    f = _csv(tmp_path / "a.csv")
+    rig = _write(tmp_path / "rig.toml", RIG_TOML)
+    assert main(["diagnose", str(f), "--rig", str(rig), "--out", str(tmp_path / "o"),
+                 "--substeps", "0"]) == 2
+    assert "--substeps 0: expected an integer >= 1" in capsys.readouterr().err
+    valve = _write(tmp_path / "model.toml", 'format = "hydrajax.fitted_valve.v1"\n')
+    assert main(["predict", str(valve), "--input", str(f), "--out", str(tmp_path / "p.csv"),
+                 "--initial-state", "model"]) == 2
+    assert "--initial-state applies to models written by `hydrajax diagnose`" in (
+        capsys.readouterr().err)

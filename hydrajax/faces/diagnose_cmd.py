@@ -82,12 +82,12 @@ def run_diagnose(args) -> int:
 
 def _run_series(args, names):
     from ..workflows.diagnosis import diagnose_time_series
-    from ..workflows.diagnosis.data import read_rig, read_time_series
+    from ..workflows.diagnosis.data import DataError, read_rig, read_time_series
 
-    rig = read_rig(args.rig)
-    data = read_time_series(args.data, supply_pressure=rig.PS)
     if args.substeps is not None and args.substeps < 1:
         raise DataError(f"--substeps {args.substeps}: expected an integer >= 1")
+    rig = read_rig(args.rig)
+    data = read_time_series(args.data, supply_pressure=rig.PS)
     rep = diagnose_time_series(data, rig, effects=names, substeps=args.substeps, log=print)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
