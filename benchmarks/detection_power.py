@@ -10,14 +10,16 @@ rig is simulated once per strength and every diagnosis reuses one compiled
 program). Excitation per effect (``EXCITATION``): the multi-sine (0.8 s at
 250 Hz) for the motion effects, the ``resonance`` multi-sine (0.5 s at 800 Hz,
 lines at 0.65 and 0.87 of the hydraulic frequency) for entrained air and spool
-lag, which the slow multi-sine barely excites. Candidates: the whole system
+lag, which the slow multi-sine barely excites, and for the cross-port leak,
+which the slow one cannot tell from a spool lag. Candidates: the whole system
 library unless ``--candidates`` names fewer.
 
 Records, per effect and strength: the share of seeds in which the effect is
 named first (and the alternatives within ΔBIC 10 of the named one), answered
 "cannot tell", "none" or something else, the median and
 largest gap_after (held-out rms residual over the noise, 1 = noise floor), the
-fitted strengths and the seconds per diagnosis. Writes
+fitted strengths, the seconds per diagnosis (the first one includes compiling)
+and the largest integration error of the fixed-step fits (in σ). Writes
 ``detection_power.json`` and ``detection_power.png`` (power vs strength) under
 ``--out`` (``results/`` is not tracked), and prints one JSON line per row.
 """
@@ -51,8 +53,10 @@ SHAPE_PARAMETERS = {"k"}
 #: (excitation, duration [s], sampling rate [Hz]) per hidden effect.
 MULTISINE = ("multisine", 0.8, 250.0)
 RESONANCE = ("resonance", 0.5, 800.0)
+#: The slow multi-sine cannot tell a cross-port leak from a 0.16 ms spool lag on this
+#: load (docs/diagnosis.md); the resonance lines, where compliance matters, can.
 EXCITATION = {"none": MULTISINE, "valve_leakage": MULTISINE, "valve_lap": MULTISINE,
-              "cylinder_leakage": MULTISINE, "coulomb_friction": MULTISINE,
+              "cylinder_leakage": RESONANCE, "coulomb_friction": MULTISINE,
               "spool_dynamics": RESONANCE, "entrained_air": RESONANCE}
 
 
@@ -66,6 +70,7 @@ def run_case(name, fraction, seeds, candidates=None, excitation=None, log=None):
     hidden = {} if name == "none" else {name: scaled(name, fraction)}
     records = generate_seeds(RIG, kind, hidden, seeds, duration=duration, rate=rate)
     answers, alternatives, effects, gaps_b, gaps_a, fitted, secs = [], [], [], [], [], [], []
+    integration = []
     for data in records:
         t0 = time.time()
         rep = diagnose_time_series(data, RIG, effects=candidates)
@@ -75,6 +80,7 @@ def run_case(name, fraction, seeds, candidates=None, excitation=None, log=None):
         effects.append(rep["effects"])
         gaps_b.append(rep["gap_before"])
         gaps_a.append(rep["gap_after"])
+        integration.append(max(v for e in rep["integration_error"].values() for v in e.values()))
         fitted.append({k: v["value"] for k, v in rep["parameters"].items()
                        if name != "none" and k.startswith(name + ".")})
         if log:
@@ -93,7 +99,9 @@ def run_case(name, fraction, seeds, candidates=None, excitation=None, log=None):
             "answers": answers, "alternatives": alternatives, "effects": effects,
             "gap_before": gaps_b, "gap_after": gaps_a,
             "median_gap_after": float(np.median(gaps_a)), "max_gap_after": float(np.max(gaps_a)),
-            "fitted": fitted, "seconds_per_diagnosis": float(np.mean(secs))}
+            "fitted": fitted, "seconds_per_diagnosis": float(np.mean(secs)),
+            "seconds_first_diagnosis": float(secs[0]),
+            "max_integration_error_sigma": float(np.max(integration))}
 
 
 def main(argv=None):
@@ -144,11 +152,14 @@ def _figure(rows, path):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for name, kind in dict.fromkeys((r["effect"], r["excitation"]["kind"]) for r in rows):
+    styles = [(m, ls) for ls in ("-", "--", ":") for m in "osD^v<>"]  # curves overlap
+    for i, (name, kind) in enumerate(dict.fromkeys((r["effect"], r["excitation"]["kind"])
+                                                   for r in rows)):
         rs = sorted((r for r in rows if r["effect"] == name and r["excitation"]["kind"] == kind),
                     key=lambda r: r["fraction"])
-        ax.plot([r["fraction"] for r in rs], [r["named"] for r in rs], "o-",
-                label=f"{name}, {kind} ({len(rs[0]['seeds'])} seeds)")
+        marker, ls = styles[i % len(styles)]
+        ax.plot([r["fraction"] for r in rs], [r["named"] for r in rs], marker=marker, ls=ls,
+                mfc="none", label=f"{name}, {kind} ({len(rs[0]['seeds'])} seeds)")
     ax.set_xscale("log")
     ax.set_xlabel("strength / nominal strength")
     ax.set_ylabel("share of seeds named correctly")
