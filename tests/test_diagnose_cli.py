@@ -3,28 +3,11 @@
 import numpy as np
 import pytest
 
+from hidden_effects import RIG_TOML as NOMINAL_RIG_TOML
 from hydrajax.faces.cli import main
 from hydrajax.workflows.diagnosis.data import DataError, read_rig, read_time_series
 
-RIG_TOML = """
-[supply]
-PS = 1e7
-PR = 0.0
-[valve]
-alpha = 2e-5
-L = 1e-3
-[cylinder]
-A1 = 5e-4
-A2 = 5e-4
-V10 = 7e-5
-V20 = 7e-5
-stroke = 0.2
-beta = 1e9
-[load]
-m = 20.0
-b = 2000.0
-k = 0.0
-[fit]
+RIG_TOML = NOMINAL_RIG_TOML + """[fit]
 parameters = ["valve.alpha", "cylinder.beta", "load.b"]
 """
 
