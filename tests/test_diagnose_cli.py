@@ -40,7 +40,7 @@ def _write(p, s):
     (dict(header="t,xv,xp,P1"), r"missing column\(s\) \['P2'\]"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 0.01, np.arange(61, 100) * 1e-3]), "non-monotone"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 59 * 1e-3, np.arange(61, 100) * 1e-3]), "duplicated"),
-    (dict(bad=(5, 3, "nan")), r"line 7, column 'P1'.*not finite"),
+    (dict(bad=(5, 3, "nan")), r"line 7, column 'P1'.*not a finite"),
     (dict(bad=(5, 2, "abc")), r"line 7, column 'xp': cannot read 'abc'"),
     (dict(p=50.0), r"column 'P1'.*look like bar"),
     (dict(n=20), r"only 20 data rows"),

@@ -10,12 +10,11 @@ from __future__ import annotations
 import csv
 import dataclasses
 import hashlib
-import re
 from pathlib import Path
 
 import numpy as np
 
-_NP_FLOAT = re.compile(r"^\s*np\.float(?:64|32)\((.*)\)\s*$")
+from ...io.cells import finite_number
 
 #: Fewest rows a record may have (the input spline needs three knots).
 MIN_ROWS = 3
@@ -56,20 +55,6 @@ class ActuatorRecord:
         return self.k.shape[0]
 
 
-def _number(text: str, path, line: int, column: str) -> float:
-    m = _NP_FLOAT.match(text)
-    body = m.group(1) if m else text
-    try:
-        value = float(body)
-    except ValueError:
-        raise RecordError(f"{path}, line {line}, column {column!r}: cannot read {text!r} "
-                          "as a number") from None
-    if not np.isfinite(value):
-        raise RecordError(f"{path}, line {line}, column {column!r}: {text!r} is not a finite "
-                          "number (NaN or infinite values are not accepted)")
-    return value
-
-
 def read_actuator_record(path, *, require_output: bool = True) -> ActuatorRecord:
     """Read a record; ``require_output=False`` reads only ``k`` and ``u`` (``p`` is ``None``).
 
@@ -103,7 +88,7 @@ def read_actuator_record(path, *, require_output: bool = True) -> ActuatorRecord
         for c, i in cols.items():
             if i >= len(row) or not row[i].strip():
                 raise RecordError(f"{path}, line {line}, column {c!r}: the cell is empty")
-            values[c][j] = _number(row[i], path, line, c)
+            values[c][j] = finite_number(row[i], path, line, c, RecordError)
     k = values["k"]
     bad = np.flatnonzero(np.diff(k) <= 0)
     if bad.size:

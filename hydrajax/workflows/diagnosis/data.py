@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...io.cells import finite_number
 from .rig import DEFAULT_FIT, Rig
 from .timeseries import TimeSeries
 
@@ -49,15 +50,7 @@ def read_time_series(path, *, supply_pressure=None) -> TimeSeries:
         vals = []
         for line, row in enumerate(table[1:], start=2):
             cell = row[i].strip() if i < len(row) else ""
-            try:
-                v = float(cell)
-            except ValueError:
-                raise DataError(f"{path}, line {line}, column {c!r}: cannot read {cell!r} as a "
-                                "number") from None
-            if not np.isfinite(v):
-                raise DataError(f"{path}, line {line}, column {c!r}: value {cell!r} is not finite "
-                                "(NaN or inf); remove or repair the row")
-            vals.append(v)
+            vals.append(finite_number(cell, path, line, c, DataError))
         cols[c] = np.asarray(vals)
     n = cols["t"].size
     if n < MIN_SAMPLES:
