@@ -55,7 +55,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, ArrayLike
 
-from .._checks import check, positive
+from .._checks import check, check_fields
 from ..components.inputs.cubic_spline import CubicSplineSignal
 from .base import AbstractSystem
 
@@ -124,29 +124,29 @@ class ActuatorBenchmarkSystem(AbstractSystem):
                                               "output unit")
     output_units: ClassVar[dict] = {"u": "input unit", "q": "output unit"}
 
+    units: ClassVar[dict] = {
+        "natural_frequency": "rad/sample", "damping_ratio": "1",
+        "input_gain": "output unit/input unit", "input_offset": "input unit",
+        "output_offset": "output unit", "supply_pressure": "output unit",
+        "input_delay": "sample", "valve_lap": "input unit", "flow_asymmetry": "1",
+        "coulomb_friction": "output unit", "load_stiffness": "1/sample",
+        "chamber_leakage": "1", "air_stiffness": "1", "sign_width": "input unit",
+        "velocity_width": "output unit", "minimum_root": "1"}
+
     def __check_init__(self):
-        name = "ActuatorBenchmarkSystem"
-        positive(name, "natural_frequency", self.natural_frequency, "rad/sample")
+        name = type(self).__name__
+        check_fields(self, positive=("natural_frequency", "damping_ratio", "supply_pressure",
+                                     "sign_width", "velocity_width", "minimum_root"),
+                     nonnegative=("input_delay", "coulomb_friction", "chamber_leakage"))
         check(name, "natural_frequency", self.natural_frequency, "rad/sample",
               lambda a: a < np.pi, "< π (below the Nyquist rate of the samples)")
-        positive(name, "damping_ratio", self.damping_ratio, "1")
-        check(name, "input_gain", self.input_gain, "output unit/input unit",
+        check(name, "input_gain", self.input_gain, self.units["input_gain"],
               lambda a: a != 0, "nonzero")
-        check(name, "input_offset", self.input_offset, "input unit", lambda a: True, "real")
-        check(name, "output_offset", self.output_offset, "output unit", lambda a: True, "real")
-        positive(name, "supply_pressure", self.supply_pressure, "output unit")
-        check(name, "input_delay", self.input_delay, "sample", lambda a: a >= 0, ">= 0")
-        check(name, "valve_lap", self.valve_lap, "input unit", lambda a: True, "real")
         check(name, "flow_asymmetry", self.flow_asymmetry, "1", lambda a: np.abs(a) < 1,
               "in (-1, 1)")
-        check(name, "coulomb_friction", self.coulomb_friction, "output unit",
-              lambda a: a >= 0, ">= 0")
-        check(name, "load_stiffness", self.load_stiffness, "1/sample", lambda a: True, "real")
-        check(name, "chamber_leakage", self.chamber_leakage, "1", lambda a: a >= 0, ">= 0")
-        check(name, "air_stiffness", self.air_stiffness, "1", lambda a: True, "real")
-        positive(name, "sign_width", self.sign_width, "input unit")
-        positive(name, "velocity_width", self.velocity_width, "output unit")
-        positive(name, "minimum_root", self.minimum_root, "1")
+        for field in ("input_offset", "output_offset", "valve_lap", "load_stiffness",
+                      "air_stiffness"):  # any finite value
+            check(name, field, getattr(self, field), self.units[field], lambda a: True, "real")
 
     @classmethod
     def from_samples(cls, u: ArrayLike, times: ArrayLike | None = None,
