@@ -189,8 +189,8 @@ def refit_with(model, pset: ParameterSet, free, effect, channels, settings, star
     With ``prior`` (θ of the first ``len(prior)`` parameters before calibration,
     e.g. the rig's nominal values) a second fit starts from there and the better
     converged one is kept: a baseline calibrated without the effect may have
-    absorbed it into distorted values from which the refit cannot escape. Both
-    fits reuse the compiled program of every other fit of ``pset``."""
+    absorbed it into distorted values from which the refit cannot escape. The two
+    fits share one compiled program (one per free subset, so per candidate)."""
     # one_step only covers the score parameters: fill the rest with their start
     it = iter(start if start is not None else [])
     values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
