@@ -1,5 +1,5 @@
 """Chapter 5 β sweep (singular-perturbation controller, sine and spline
-references; ``hydrajax.workflows.ch5``) against scipy ``solve_ivp`` in a loop.
+references; ``hydrajax.workflows.bulk_modulus_robustness``) against scipy ``solve_ivp`` in a loop.
 
 The scipy baseline integrates the same closed-loop right-hand side (the
 system's ``vector_field``, jitted once and called with numpy arrays, in the
@@ -19,27 +19,29 @@ def run(ctx):
         import jax
         import jax.numpy as jnp
 
-        from hydrajax.workflows import ch5, tracking
+        import hydrajax.workflows.bulk_modulus_robustness as robustness
+
+        from hydrajax.workflows.bulk_modulus_robustness import tracking
     except ImportError as err:  # the Chapter 5 workflow is optional for the suite
-        return {"ch5": {"skipped": f"hydrajax.workflows.ch5 unavailable: {err}"},
+        return {"ch5": {"skipped": f"hydrajax.workflows.bulk_modulus_robustness unavailable: {err}"},
                 "ch5_speedup_vs_scipy": float("nan")}
     from scipy.integrate import solve_ivp
 
     n_beta = 8 if ctx.smoke else 200
     n_scipy = 1 if ctx.smoke else 3
     ratios = np.geomspace(0.05, 10.0, n_beta)
-    st = ch5.SETTINGS
+    st = robustness.SETTINGS
     rows = {}
     total_batch = 0.0
     total_scipy_per = []
     for traj in ("sine", "spline"):
-        ref, period = ch5.reference(traj)
-        n_periods, spp, _ = ch5.GRIDS[traj]
+        ref, period = robustness.reference(traj)
+        n_periods, spp, _ = robustness.GRIDS[traj]
         if ctx.smoke:
             n_periods = 2
-        system = ch5.system(ref, controller=ch5.controller_for("singular_perturbation", ref))
-        run_one = tracking.make_runner(system, ref, period, n_periods, spp, st, ch5.SPOOL_STROKE)
-        betas = jnp.asarray(ratios * ch5.NOMINAL_BULK_MODULUS)
+        system = robustness.system(ref, controller=robustness.controller_for("singular_perturbation", ref))
+        run_one = tracking.make_runner(system, ref, period, n_periods, spp, st, robustness.SPOOL_STROKE)
+        betas = jnp.asarray(ratios * robustness.NOMINAL_BULK_MODULUS)
         vm = eqx.filter_jit(jax.vmap(run_one))
         t0 = time.perf_counter()
         compiled = vm.lower(betas).compile()

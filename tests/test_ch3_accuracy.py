@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hydrajax.faces.config import load_config
-from hydrajax.workflows.accuracy import ch3_summary, crossing, interpolate_log, invariance_spread
+from hydrajax.workflows.valve_accuracy import accuracy_summary, crossing, interpolate_log, invariance_spread
 from hydrajax.workflows.sweep import TimeGrid, plan_sweep, run_sweep
 from hydrajax.workflows.sweep.models import get_model
 
@@ -152,7 +152,7 @@ def test_out_of_stroke_is_flagged_not_kept(coarse):
 
 
 def test_summary_keys(coarse):
-    s = ch3_summary(coarse)
+    s = accuracy_summary(coarse)
     for key in ("invariance_max_rel_spread", "invariance_max_rel_spread_constant_volume",
                 "e_inf_at_third", "e_2_at_third", "f_ratio_at_10pct", "curves"):
         assert key in s

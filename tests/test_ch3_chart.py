@@ -13,7 +13,7 @@ import xarray as xr
 
 from hydrajax.faces.cli import main
 from hydrajax.faces.config import load_config
-from hydrajax.workflows.accuracy import AccuracyChart, ChartQueryError, chart_summary, query_chart
+from hydrajax.workflows.valve_accuracy import AccuracyChart, ChartQueryError, chart_summary, query_chart
 
 ZETA = np.array([0.1, 0.5, 1.5])
 LAP = np.array([-0.2, 0.0, 0.2])

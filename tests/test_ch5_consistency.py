@@ -1,5 +1,5 @@
 """One definition of "robust": ``hydrajax run`` (engine + ch5_robustness analysis) and
-``ch5.robustness_study`` report the same verdicts, ranges, saturation and marginal β on
+``robustness.robustness_study`` report the same verdicts, ranges, saturation and marginal β on
 the same grid."""
 
 import json
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hydrajax.faces.cli import main
-from hydrajax.workflows import ch5
+import hydrajax.workflows.bulk_modulus_robustness as robustness
 
 SWEEPS = Path(__file__).resolve().parents[1] / "sweeps"
 N = 9  # 0.05 (valve-saturated oscillation), 0.097 (just stable), …, 10 β_nom
@@ -42,7 +42,7 @@ def test_cli_and_study_report_the_same_robust_range(tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(_config(tmp_path)), "--out", str(out), "--no-figures"]) == 0
     cli = json.loads((out / "summary.json").read_text())
-    study, sweeps = ch5.robustness_study(N, controllers=("singular_perturbation",),
+    study, sweeps = robustness.robustness_study(N, controllers=("singular_perturbation",),
                                          trajectories=("sine",))
     sp = "singular_perturbation"
     ds = xr.open_zarr(out / "results.zarr")
@@ -53,7 +53,7 @@ def test_cli_and_study_report_the_same_robust_range(tmp_path):
         np.testing.assert_allclose(ds[key].values, sw[name], rtol=1e-9)
     # engine: σT per period; study: σ [1/s]; T = 0.1 s
     np.testing.assert_allclose(ds["growth_sp"].values, sw["growth_rate"] * 0.1, rtol=1e-9)
-    verdicts = ch5.sweep_summary(ds["beta_ratio"].values, {sp: {
+    verdicts = robustness.sweep_summary(ds["beta_ratio"].values, {sp: {
         "status": ds["status_sp"].values, "growth_rate": ds["growth_sp"].values,
         "max_error": ds["max_error_sp"].values,
         "saturation_fraction": ds["saturation_sp"].values}})["verdicts"][sp]

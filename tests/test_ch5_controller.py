@@ -14,9 +14,9 @@ from hydrajax.components.controllers.singular_perturbation import (
     SingularPerturbationController,
 )
 from hydrajax.components.inputs import time_derivatives
-from hydrajax.workflows import ch5
+import hydrajax.workflows.bulk_modulus_robustness as robustness
 
-REF = ch5.sine_reference()
+REF = robustness.sine_reference()
 RNG = np.random.default_rng(5)
 
 
@@ -30,10 +30,10 @@ def _measurements(n):
 
 def _asymmetric_plant(beta):
     """A single-rod cylinder (A_1 ≠ A_2, V_10 ≠ V_20) to exercise every index."""
-    valve = hj.UnifiedProportionalValve.symmetric(ch5.FLOW_COEFFICIENT, ch5.SPOOL_STROKE, 0.0)
+    valve = hj.UnifiedProportionalValve.symmetric(robustness.FLOW_COEFFICIENT, robustness.SPOOL_STROKE, 0.0)
     cyl = hj.DoubleActingCylinder(jnp.array([8e-4, 5e-4]), jnp.array([1.3e-4, 9e-5]), 0.25,
                                   beta, 2e-12)
-    return valve, cyl, ch5.components()[2], ch5.components()[3]
+    return valve, cyl, robustness.components()[2], robustness.components()[3]
 
 
 @eqx.filter_jit
@@ -52,16 +52,16 @@ def _force_rate_and_target(system, t, y):
 def test_law_cancels_the_force_equation_exactly(asymmetric):
     """Inside the valve stroke the plant under (5.11) obeys εḞ = −K(F − h) (5.12b)
     for any β, on both branches of g."""
-    for beta in (0.1 * ch5.NOMINAL_BULK_MODULUS, 3 * ch5.NOMINAL_BULK_MODULUS):
-        parts = _asymmetric_plant(beta) if asymmetric else ch5.components(beta)
+    for beta in (0.1 * robustness.NOMINAL_BULK_MODULUS, 3 * robustness.NOMINAL_BULK_MODULUS):
+        parts = _asymmetric_plant(beta) if asymmetric else robustness.components(beta)
         nominal = NominalPlant.from_components(*parts)
-        ctrl = SingularPerturbationController(nominal, REF, *ch5.gains(), ch5.FORCE_GAIN,
-                                              ch5.COMMAND_LIMIT)
+        ctrl = SingularPerturbationController(nominal, REF, *robustness.gains(), robustness.FORCE_GAIN,
+                                              robustness.COMMAND_LIMIT)
         sys = hj.ValveCylinderSystem(*parts, ctrl)
         signs = set()
         for y in _measurements(40):
             fdot, target, xv = (float(v) for v in _force_rate_and_target(sys, 0.0137, y))
-            if abs(xv) >= ch5.SPOOL_STROKE:
+            if abs(xv) >= robustness.SPOOL_STROKE:
                 continue
             signs.add(np.sign(xv))
             assert fdot == pytest.approx(target, rel=1e-9, abs=1e-6 * abs(beta * 1e-6))
@@ -79,18 +79,18 @@ def test_controller_contains_no_bulk_modulus():
     ys = _measurements(25)
     outs = []
     for ratio in (0.05, 1.0, 10.0):
-        sys = ch5.system(REF, ratio * ch5.NOMINAL_BULK_MODULUS)
-        nominal = NominalPlant.from_components(*ch5.components(ratio * ch5.NOMINAL_BULK_MODULUS))
+        sys = robustness.system(REF, ratio * robustness.NOMINAL_BULK_MODULUS)
+        nominal = NominalPlant.from_components(*robustness.components(ratio * robustness.NOMINAL_BULK_MODULUS))
         assert eqx.tree_equal(nominal, sys.controller.nominal)
         outs.append(np.asarray(_commands(sys, jnp.asarray(ys))))
     assert np.all(outs[0] == outs[1]) and np.all(outs[1] == outs[2])
     assert np.any(np.abs(outs[0]) > 1e-5)
-    leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(ch5.system(REF).controller)]
-    assert not any(np.any(np.isclose(leaf, ch5.NOMINAL_BULK_MODULUS)) for leaf in leaves)
+    leaves = [np.asarray(leaf) for leaf in jax.tree.leaves(robustness.system(REF).controller)]
+    assert not any(np.any(np.isclose(leaf, robustness.NOMINAL_BULK_MODULUS)) for leaf in leaves)
 
 
 def test_branch_of_g_follows_the_numerator():
-    sys = ch5.system(REF)
+    sys = robustness.system(REF)
     ctrl = sys.controller
     for y in _measurements(30):
         x, v, p = y[0], y[1], y[2:4]
@@ -100,44 +100,44 @@ def test_branch_of_g_follows_the_numerator():
         xv = float(ctrl.spool_position(0.0, jnp.asarray(y)))
         assert g_pos > 0 and g_neg > 0
         expected = num / (g_pos if num >= 0 else g_neg)
-        assert xv == pytest.approx(np.clip(expected, -ch5.COMMAND_LIMIT, ch5.COMMAND_LIMIT),
+        assert xv == pytest.approx(np.clip(expected, -robustness.COMMAND_LIMIT, robustness.COMMAND_LIMIT),
                                    rel=1e-12)
 
 
 def test_no_authority_saturates_in_the_direction_of_the_numerator():
-    ctrl = ch5.system(REF).controller
+    ctrl = robustness.system(REF).controller
     # P_1 = P_S and P_2 = P_R: g₊ = 0; a positive numerator cannot be met
-    y = jnp.array([0.0, 3.0, ch5.SUPPLY_PRESSURE, ch5.RETURN_PRESSURE])
+    y = jnp.array([0.0, 3.0, robustness.SUPPLY_PRESSURE, robustness.RETURN_PRESSURE])
     assert float(ctrl.nominal.input_gains(0.0, y[2:4])[0]) == 0.0
-    assert float(ctrl.spool_position(0.0, y)) == ch5.COMMAND_LIMIT
+    assert float(ctrl.spool_position(0.0, y)) == robustness.COMMAND_LIMIT
 
 
 def test_feedback_linearising_law_inverts_with_nominal_beta():
     """At β = β_nom the FL plant obeys Ḟ − ḣ = −λ(F − h), with ḣ evaluated on the
     true acceleration; at another β it does not."""
-    ctrl = ch5.feedback_linearising_controller(REF)
-    kp, kv = ch5.gains()
-    m, b, k = ch5.MASS, ch5.DAMPING, ch5.STIFFNESS
+    ctrl = robustness.feedback_linearising_controller(REF)
+    kp, kv = robustness.gains()
+    m, b, k = robustness.MASS, robustness.DAMPING, robustness.STIFFNESS
     for ratio, should_hold in ((1.0, True), (2.0, False)):
-        sys = ch5.system(REF, ratio * ch5.NOMINAL_BULK_MODULUS, ctrl)
+        sys = robustness.system(REF, ratio * robustness.NOMINAL_BULK_MODULUS, ctrl)
         for y in _measurements(10):
             t = 0.031
             dy = np.asarray(sys.vector_field(t, jnp.asarray(y)))
-            if abs(float(sys.spool_position(t, jnp.asarray(y)))) >= ch5.SPOOL_STROKE:
+            if abs(float(sys.spool_position(t, jnp.asarray(y)))) >= robustness.SPOOL_STROKE:
                 continue
             xd, vd, ad, jd = (float(q) for q in time_derivatives(REF, t, 3))
             e, de, dde = y[0] - xd, y[1] - vd, dy[1] - ad
-            force = ch5.AREA * (y[2] - y[3])
+            force = robustness.AREA * (y[2] - y[3])
             h = (b - m * kv) * de + (k - m * kp) * e + m * ad + b * vd + k * xd
             dh = (b - m * kv) * dde + (k - m * kp) * de + m * jd + b * ad + k * vd
-            fdot = ch5.AREA * (dy[2] - dy[3])
+            fdot = robustness.AREA * (dy[2] - dy[3])
             lhs, rhs = fdot - dh, -ctrl.force_rate * (force - h)
             close = abs(lhs - rhs) <= 1e-8 * (abs(fdot) + abs(dh))
             assert close == should_hold
 
 
 def test_bad_gains_are_named():
-    nominal = ch5.nominal_plant()
+    nominal = robustness.nominal_plant()
     with pytest.raises(ParameterError, match="SingularPerturbationController.*force_gain"):
         SingularPerturbationController(nominal, REF, 1.0, 1.0, -1e-6, 1e-3)
     with pytest.raises(ParameterError, match="FeedbackLinearisingController.*nominal_bulk"):
@@ -150,23 +150,23 @@ def test_pid_loop_carries_the_error_integral():
     from hydrajax.components.controllers.pid import PIDController
     from hydrajax.systems.integral_action import IntegralActionSystem
 
-    sys = ch5.system(REF, controller=ch5.pid_controller(REF))
+    sys = robustness.system(REF, controller=robustness.pid_controller(REF))
     assert isinstance(sys, IntegralActionSystem) and isinstance(sys.plant.controller,
                                                                 PIDController)
-    kp, ki, kd, ff = ch5.pid_gains()
+    kp, ki, kd, ff = robustness.pid_gains()
     # the 6 dB gain-margin rule against the linear-model functions of hydrajax.systems
-    wh = float(hj.hydraulic_natural_frequency(ch5.AREA, ch5.NOMINAL_BULK_MODULUS, ch5.MASS,
-                                              2 * ch5.VOLUME))
-    zh = float(hj.hydraulic_damping_ratio(ch5.AREA, ch5.NOMINAL_BULK_MODULUS, ch5.MASS,
-                                          2 * ch5.VOLUME, ch5.LEAKAGE, 0.0))
+    wh = float(hj.hydraulic_natural_frequency(robustness.AREA, robustness.NOMINAL_BULK_MODULUS, robustness.MASS,
+                                              2 * robustness.VOLUME))
+    zh = float(hj.hydraulic_damping_ratio(robustness.AREA, robustness.NOMINAL_BULK_MODULUS, robustness.MASS,
+                                          2 * robustness.VOLUME, robustness.LEAKAGE, 0.0))
     assert kp / ff == pytest.approx(zh * wh, rel=1e-12)
     t = 0.023
     for y4 in _measurements(5):
         y = jnp.concatenate([jnp.asarray(y4), jnp.array([1e-5])])
         xd, vd = (float(v) for v in time_derivatives(REF, t, 1))
-        xv = np.clip(kp * (xd - y4[0]) + ki * 1e-5 + ff * vd, -ch5.COMMAND_LIMIT,
-                     ch5.COMMAND_LIMIT)
-        open_loop = hj.ValveCylinderSystem(*ch5.components(), hj.OpenLoop(hj.Constant(xv)))
+        xv = np.clip(kp * (xd - y4[0]) + ki * 1e-5 + ff * vd, -robustness.COMMAND_LIMIT,
+                     robustness.COMMAND_LIMIT)
+        open_loop = hj.ValveCylinderSystem(*robustness.components(), hj.OpenLoop(hj.Constant(xv)))
         dy = np.asarray(sys.vector_field(t, y))
         np.testing.assert_allclose(dy[:4], np.asarray(open_loop.vector_field(t, jnp.asarray(y4))),
                                    rtol=1e-12)

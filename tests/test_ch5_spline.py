@@ -9,7 +9,7 @@ from scipy.interpolate import CubicSpline
 
 from hydrajax import ParameterError
 from hydrajax.components.inputs import CubicSplineSignal, Sine, time_derivatives
-from hydrajax.workflows import ch5
+import hydrajax.workflows.bulk_modulus_robustness as robustness
 
 T = np.array([0.0, 0.1, 0.3, 0.35, 0.6, 0.8, 1.0])
 Y = np.array([0.0, 0.1, -0.05, 0.12, 0.0, -0.1, 0.0])
@@ -38,8 +38,8 @@ def test_matches_scipy_with_derivatives(boundary):
 
 
 def test_c2_at_knots_and_third_derivative_jumps():
-    s = CubicSplineSignal.through(*ch5.SPLINE_KNOTS, boundary="periodic")
-    knots = np.asarray(ch5.SPLINE_KNOTS[0])[1:-1]
+    s = CubicSplineSignal.through(*robustness.SPLINE_KNOTS, boundary="periodic")
+    knots = np.asarray(robustness.SPLINE_KNOTS[0])[1:-1]
     delta = 1e-7
     left = _derivs(s, knots - delta)
     right = _derivs(s, knots + delta)
@@ -52,9 +52,9 @@ def test_c2_at_knots_and_third_derivative_jumps():
 
 
 def test_derivatives_match_finite_differences():
-    s = CubicSplineSignal.through(*ch5.SPLINE_KNOTS, boundary="periodic")
+    s = CubicSplineSignal.through(*robustness.SPLINE_KNOTS, boundary="periodic")
     ts = np.linspace(0.013, 0.987, 53)
-    ts = ts[np.min(np.abs(ts[:, None] - np.asarray(ch5.SPLINE_KNOTS[0])[None, :]), axis=1) > 1e-3]
+    ts = ts[np.min(np.abs(ts[:, None] - np.asarray(robustness.SPLINE_KNOTS[0])[None, :]), axis=1) > 1e-3]
     h = 1e-5
     d = _derivs(s, ts, 2)
     plus, minus = _derivs(s, ts + h, 2), _derivs(s, ts - h, 2)
@@ -65,7 +65,7 @@ def test_derivatives_match_finite_differences():
 
 
 def test_periodic_wrap_is_c2():
-    s = CubicSplineSignal.through(*ch5.SPLINE_KNOTS, boundary="periodic")
+    s = CubicSplineSignal.through(*robustness.SPLINE_KNOTS, boundary="periodic")
     ts = np.array([0.0, 0.123, 0.77])
     np.testing.assert_allclose(_derivs(s, ts + 3.0, 2), _derivs(s, ts, 2), atol=1e-9)
     eps = 1e-8

@@ -10,7 +10,8 @@ import pytest
 import hydrajax as hj
 from hydrajax.faces.config import load_config
 from hydrajax.systems.tracking_loop import TrackingLoop
-from hydrajax.workflows import ch5, tracking
+import hydrajax.workflows.bulk_modulus_robustness as robustness
+from hydrajax.workflows.bulk_modulus_robustness import tracking
 from hydrajax.workflows.sweep.metrics import get_metric
 from hydrajax.workflows.sweep.models import get_model
 
@@ -50,20 +51,20 @@ def test_last_period_max_abs_and_bad_window():
 def test_builders_report_the_tracking_error(name):
     builder = get_model(name)
     p = {path: spec.default for path, spec in builder.parameters.items()}
-    p["cylinder.bulk_modulus"] = 2 * ch5.NOMINAL_BULK_MODULUS
+    p["cylinder.bulk_modulus"] = 2 * robustness.NOMINAL_BULK_MODULUS
     sys = builder.build(p)
     assert isinstance(sys, TrackingLoop)
-    assert builder.excitation_frequency(p) == ch5.SINE_FREQUENCY
+    assert builder.excitation_frequency(p) == robustness.SINE_FREQUENCY
     assert float(builder.derived(p)["beta_ratio"][0]) == 2.0
     y = sys.initial_state() + jnp.asarray([1e-3] + [0.0] * (sys.initial_state().shape[0] - 1))
     out = sys.outputs(0.0123, y)
-    xd = float(ch5.sine_reference()(0.0123))
+    xd = float(robustness.sine_reference()(0.0123))
     assert float(out["tracking_error"]) == pytest.approx(float(y[0]) - xd, abs=1e-15)
     assert float(out["reference"]) == pytest.approx(xd, abs=1e-15)
     assert tracking.with_bulk_modulus(sys.plant if name == "ch5_pid" else sys,
                                       1.0) is not None
     p["reference.large_displacement"] = True
-    assert builder.excitation_frequency(p) == 1.0 / ch5.SPLINE_PERIOD
+    assert builder.excitation_frequency(p) == 1.0 / robustness.SPLINE_PERIOD
 
 
 def test_fraction_at_limit_counts_samples_at_or_beyond_the_limit():
@@ -97,23 +98,23 @@ def test_window_growth_is_the_engine_metric():
 
 @pytest.mark.parametrize("stem", ["ch5_bulk_modulus", "ch5_large_displacement"])
 def test_configs_use_the_study_window_and_the_valve_stroke(stem):
-    """The configs and ch5.robustness_study share the time grid, the metric window and L,
+    """The configs and robustness.robustness_study share the time grid, the metric window and L,
     which is what makes their verdicts and robust ranges the same."""
     cfg = load_config(SWEEPS / f"{stem}.toml")
     spec = cfg.spec
     traj = "spline" if spec.parameters["reference.large_displacement"] else "sine"
     assert (spec.time.periods, spec.time.points_per_period,
-            spec.time.metric_periods) == ch5.GRIDS[traj]
+            spec.time.metric_periods) == robustness.GRIDS[traj]
     kinds = {}
     for ms in spec.metrics:
         kinds.setdefault(ms.kind, []).append(ms)
     for model in ("sp", "fl", "pid"):
         assert any(ms.options.model == model for ms in kinds["fraction_at_limit"])
     for ms in kinds["fraction_at_limit"]:
-        assert ms.options.output == "x_v" and ms.options.limit == ch5.SPOOL_STROKE
+        assert ms.options.output == "x_v" and ms.options.limit == robustness.SPOOL_STROKE
     for ms in kinds["growth_per_period"] + kinds["last_period_max_abs"]:
         assert ms.options.window_periods == spec.time.metric_periods
-    ratios = np.asarray(spec.axes[0].values[0]) / ch5.NOMINAL_BULK_MODULUS
+    ratios = np.asarray(spec.axes[0].values[0]) / robustness.NOMINAL_BULK_MODULUS
     np.testing.assert_allclose(ratios, np.geomspace(0.05, 10.0, 200), rtol=1e-13)
     assert set(spec.traces) >= {"tracking_error", "reference"}
 
@@ -126,13 +127,13 @@ def test_sweep_summary_reports_saturation_and_ranges():
         "growth_rate": np.array([np.nan, -0.01, -0.2, -np.inf, -np.inf]),
         "max_error": np.array([np.nan, 5e-3, 9e-4, 7e-5, 7e-6]),
         "saturation_fraction": np.array([np.nan, 0.2, 0.0, 0.0, 0.0])}}
-    s = ch5.sweep_summary(ratios, res)
+    s = robustness.sweep_summary(ratios, res)
     assert list(s["verdicts"]["singular_perturbation"]) == [0, 0, 1, 1, 1]
     assert s["robust_range_by_controller"]["singular_perturbation"] == [0.1, 10.0]
     assert s["saturation"]["singular_perturbation"] == {
         "ratio_min": 0.07, "ratio_max": 0.07, "points": 1, "max_fraction": 0.2,
         "mean_fraction": 0.2, "unmeasured": 1}
-    assert ch5.marginal_bracket(ratios, s["verdicts"]["singular_perturbation"]) == (0.07, 0.1)
+    assert robustness.marginal_bracket(ratios, s["verdicts"]["singular_perturbation"]) == (0.07, 0.1)
 
 
 def test_spline_analysis_reads_the_dataset_and_draws_the_trajectory(tmp_path):
@@ -161,7 +162,7 @@ def test_spline_analysis_reads_the_dataset_and_draws_the_trajectory(tmp_path):
         data[f"reference_{m}"] = (("beta", "phase"), np.tile(0.1 * np.sin(2 * np.pi * phase),
                                                             (6, 1)))
         data[f"tracking_error_{m}"] = (("beta", "phase"), np.tile(1e-4 * phase, (6, 1)))
-    ds = xr.Dataset(data, coords={"beta": ratios * ch5.NOMINAL_BULK_MODULUS, "phase": phase},
+    ds = xr.Dataset(data, coords={"beta": ratios * robustness.NOMINAL_BULK_MODULUS, "phase": phase},
                     attrs={"hydrajax_spec": _json.dumps(
                         {"parameters": {"reference.large_displacement": True}})})
     out = analyses._ch5_robustness_summary(ds)

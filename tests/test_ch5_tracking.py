@@ -8,26 +8,28 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import hydrajax as hj
-from hydrajax.workflows import ch5, tracking
+import hydrajax.workflows.bulk_modulus_robustness as robustness
+from hydrajax.workflows.bulk_modulus_robustness import tracking
+from hydrajax.systems import linear
 
-BN = ch5.NOMINAL_BULK_MODULUS
-KP, KV = ch5.gains()
-LOAD = (ch5.MASS, ch5.DAMPING, ch5.STIFFNESS)
-A, W = ch5.SINE_AMPLITUDE, 2 * np.pi * ch5.SINE_FREQUENCY
-BETA_STAR = float(tracking.routh_hurwitz_boundary(*LOAD, KP, KV, ch5.FORCE_GAIN)[1])
+BN = robustness.NOMINAL_BULK_MODULUS
+KP, KV = robustness.gains()
+LOAD = (robustness.MASS, robustness.DAMPING, robustness.STIFFNESS)
+A, W = robustness.SINE_AMPLITUDE, 2 * np.pi * robustness.SINE_FREQUENCY
+BETA_STAR = float(linear.routh_hurwitz_boundary(*LOAD, KP, KV, robustness.FORCE_GAIN)[1])
 
 
 @pytest.fixture(scope="module")
 def run():
     """The sine loop (20 periods, 100 samples each), compiled once for all β."""
-    return ch5.runner("sine")
+    return robustness.runner("sine")
 
 
 def _reduced_error(beta, ts):
     """e(t) of (5.14) with exact cancellation, from scipy at tight tolerance:
     m(ë + k_v ė + k_p e) = y,  εẏ = −Ky − εḣ,  ḣ = (b − m k_v)ë + (k − m k_p)ė + Ḟ_d."""
     m, b, k = LOAD
-    eps, kk = 1 / beta, ch5.FORCE_GAIN
+    eps, kk = 1 / beta, robustness.FORCE_GAIN
 
     def rhs(t, z):
         e, de, y = z
@@ -57,8 +59,8 @@ def test_steady_error_is_the_frequency_response_and_falls_as_one_over_beta(run):
     ss = {}
     for ratio in (1.0, 3.0, 10.0):
         out = run(jnp.asarray(ratio * BN))
-        gain = abs(tracking.error_frequency_response(W, ratio * BN, *LOAD, KP, KV,
-                                                     ch5.FORCE_GAIN))
+        gain = abs(linear.error_frequency_response(W, ratio * BN, *LOAD, KP, KV,
+                                                     robustness.FORCE_GAIN))
         ss[ratio] = float(out["ss_error"])
         # sampled max of a sinusoid, 100 samples per period: within 1 − cos(π/100)
         assert ss[ratio] == pytest.approx(A * gain, rel=1e-3)
@@ -69,8 +71,8 @@ def test_steady_error_is_the_frequency_response_and_falls_as_one_over_beta(run):
 def test_routh_hurwitz_boundary_is_the_thesis_value():
     assert BETA_STAR / BN == pytest.approx(0.0911, abs=5e-5)  # thesis: 0.091 β_nom
     for ratio, stable in ((0.99, False), (1.01, True)):
-        poles = np.roots(tracking.closed_loop_polynomial(ratio * BETA_STAR, *LOAD, KP, KV,
-                                                          ch5.FORCE_GAIN))
+        poles = np.roots(linear.closed_loop_polynomial(ratio * BETA_STAR, *LOAD, KP, KV,
+                                                          robustness.FORCE_GAIN))
         assert (np.max(poles.real) < 0) == stable
 
 
@@ -80,8 +82,8 @@ def test_simulated_boundary_matches_routh_hurwitz(run):
     # the measured envelope growth rate is the real part of the dominant pole
     for ratio in (0.095, 0.10):
         sigma = float(run(jnp.asarray(ratio * BN))["growth_rate"])
-        poles = np.roots(tracking.closed_loop_polynomial(ratio * BN, *LOAD, KP, KV,
-                                                          ch5.FORCE_GAIN))
+        poles = np.roots(linear.closed_loop_polynomial(ratio * BN, *LOAD, KP, KV,
+                                                          robustness.FORCE_GAIN))
         assert sigma == pytest.approx(np.max(poles.real), rel=0.02)
 
 
@@ -102,7 +104,7 @@ def test_valve_saturated_oscillation_is_unstable(run):
     assert int(out["verdict"]) == tracking.Verdict.UNSTABLE
     # the window's saturation share is the share of its samples with |x_v| >= L
     xv = np.asarray(out["x_v"])[1000:2000]
-    assert float(out["saturation_fraction"]) == np.mean(np.abs(xv) >= ch5.SPOOL_STROKE)
+    assert float(out["saturation_fraction"]) == np.mean(np.abs(xv) >= robustness.SPOOL_STROKE)
 
 
 def test_saturation_alone_makes_the_verdict_unstable():
@@ -136,19 +138,19 @@ def test_sweep_is_vmapped_and_ranges_are_contiguous(run):
 
 def test_marginal_beta_gradient_in_force_gain():
     """β* = c_2/K: ∂β*/∂K = −β*/K (c_2 does not depend on K)."""
-    f = lambda kk: tracking.routh_hurwitz_boundary(*LOAD, KP, KV, kk)[1]  # noqa: E731
-    g = float(jax.grad(f)(ch5.FORCE_GAIN))
-    h = 1e-5 * ch5.FORCE_GAIN
-    fd = (float(f(ch5.FORCE_GAIN + h)) - float(f(ch5.FORCE_GAIN - h))) / (2 * h)
+    f = lambda kk: linear.routh_hurwitz_boundary(*LOAD, KP, KV, kk)[1]  # noqa: E731
+    g = float(jax.grad(f)(robustness.FORCE_GAIN))
+    h = 1e-5 * robustness.FORCE_GAIN
+    fd = (float(f(robustness.FORCE_GAIN + h)) - float(f(robustness.FORCE_GAIN - h))) / (2 * h)
     assert g == pytest.approx(fd, rel=1e-6)
-    assert g == pytest.approx(-BETA_STAR / ch5.FORCE_GAIN, rel=1e-9)
+    assert g == pytest.approx(-BETA_STAR / robustness.FORCE_GAIN, rel=1e-9)
 
 
 def test_max_error_sensitivities_autodiff_vs_finite_differences():
     settings = hj.SolverSettings("tsit5", rtol=1e-10, atol=1e-12, max_steps=100_000)
-    p0 = jnp.array([KP, KV, ch5.FORCE_GAIN])
-    f = eqx.filter_jit(lambda p: ch5.max_error_of_gains(p, settings=settings))
-    grad = np.asarray(eqx.filter_jit(jax.jacfwd(lambda p: ch5.max_error_of_gains(
+    p0 = jnp.array([KP, KV, robustness.FORCE_GAIN])
+    f = eqx.filter_jit(lambda p: robustness.max_error_of_gains(p, settings=settings))
+    grad = np.asarray(eqx.filter_jit(jax.jacfwd(lambda p: robustness.max_error_of_gains(
         p, settings=settings)))(p0))
     fd = []
     for i in range(3):
@@ -162,7 +164,7 @@ def test_max_error_sensitivities_autodiff_vs_finite_differences():
 def test_slowly_drifting_beta_keeps_the_error_bounded(run):
     """β falls smoothly from β_nom to 0.2 β_nom over the run (entrained air, heating):
     the error stays bounded and follows the static (frozen-β) error of the β reached."""
-    out = ch5.drifting_beta_run("sine", 0.2)
+    out = robustness.drifting_beta_run("sine", 0.2)
     assert int(out["status"]) == hj.Status.SUCCESS
     per = out["period_max_error"]
     static_end = float(run(jnp.asarray(0.2 * BN))["ss_error"])
@@ -178,11 +180,11 @@ def test_slowly_drifting_beta_keeps_the_error_bounded(run):
 def test_servovalve_leakage_degrades_tracking_near_null():
     """The thesis's future work: a leaking servovalve (Ch. 4 model) in the plant while the
     law assumes the leak-free valve; 1 mm sine at β_nom."""
-    out = ch5.leakage_study(n_periods=8)
+    out = robustness.leakage_study(n_periods=8)
     free, leak = out["leak_free"], out["leaking"]
     assert int(free["status"]) == int(leak["status"]) == hj.Status.SUCCESS
     # leak-free: the cancelled loop's frequency response (linear, so ∝ amplitude)
-    gain = abs(tracking.error_frequency_response(W, BN, *LOAD, KP, KV, ch5.FORCE_GAIN))
+    gain = abs(linear.error_frequency_response(W, BN, *LOAD, KP, KV, robustness.FORCE_GAIN))
     assert float(free["ss_error"]) == pytest.approx(1e-3 * gain, rel=2e-3)
     # with leakage the error near null is two orders of magnitude larger, still bounded
     assert float(leak["max_error"]) > 100 * float(free["max_error"])

@@ -211,7 +211,7 @@ def test_refit_starts_strictly_inside_the_bounds():
     # a calibrated value on its bound (load.b driven to its lower bound b/10 when the
     # baseline mimics an overlap) must not stop the refit: the start moves inside
     from hydrajax.workflows.diagnosis.core import START_MARGIN, strictly_inside
-    from hydrajax.workflows.diagnosis.system import baseline_parameters
+    from hydrajax.workflows.diagnosis.time_series import baseline_parameters
     from hydrajax.workflows.fitting.parameters import ParameterSet
 
     plant = RIG.plant(CMD)

@@ -71,7 +71,7 @@ def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
     # adaptive solver instead of the fits' fixed-step RK4)
     from hydrajax.faces.cli import main
     from hydrajax.workflows.diagnosis.data import read_time_series, write_time_series
-    from hydrajax.workflows.diagnosis.timeseries import heldout_mask
+    from hydrajax.workflows.diagnosis.records import heldout_mask
 
     kind, duration, rate = MULTISINE
     (data,) = generate_seeds(RIG, kind, {"coulomb_friction": {"mu": 200.0}}, [5],

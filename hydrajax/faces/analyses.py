@@ -2,7 +2,7 @@
 
 A configuration names them in ``[summary] analyses = ["ch3_accuracy"]``; each
 entry is a function of the labelled dataset returning a dict merged into
-``summary.json`` (numbers from :mod:`hydrajax.workflows.accuracy`) and a
+``summary.json`` (numbers from :mod:`hydrajax.workflows.valve_accuracy`) and a
 function drawing its figures. Names are checked before the sweep runs.
 """
 
@@ -14,13 +14,13 @@ from pathlib import Path
 
 
 def _ch3_accuracy_summary(ds) -> dict:
-    from ..workflows.accuracy import ch3_summary
+    from ..workflows.valve_accuracy import accuracy_summary
 
-    return ch3_summary(ds)
+    return accuracy_summary(ds)
 
 
 def _ch3_accuracy_figures(ds, out_dir: Path) -> list[Path]:
-    from . import ch3_figures as f
+    from .figures import valve_accuracy as f
 
     # 75 Hz on the reference set (thesis Figs. 3.3, 3.5).
     fh = float(ds["natural_frequency"].isel(lap=0, f_over_fh=0).sel(set=str(ds["set"].values[0])))
@@ -31,13 +31,13 @@ def _ch3_accuracy_figures(ds, out_dir: Path) -> list[Path]:
 
 
 def _ch3_chart_summary(ds) -> dict:
-    from ..workflows.accuracy import chart_summary
+    from ..workflows.valve_accuracy import chart_summary
 
     return chart_summary(ds)
 
 
 def _ch3_chart_figures(ds, out_dir: Path) -> list[Path]:
-    from .ch3_figures import chart_contours
+    from .figures.valve_accuracy import chart_contours
 
     return chart_contours(ds, out_dir)
 
@@ -73,16 +73,17 @@ def _ch5_robustness_summary(ds) -> dict:
 
     From the dataset (metrics over the metric window): each controller's stability
     verdict per β, robust range and spool saturation, by
-    :func:`hydrajax.workflows.ch5.sweep_summary` — the same definition as
+    :func:`hydrajax.workflows.bulk_modulus_robustness.sweep_summary` — the same definition as
     ``ch5.robustness_study``; the errors at the grid point nearest β_nom. On the
     sine, by extra solves of the singular-perturbation loop: the marginal β by
     bisection between the grid points that bracket it, and the errors at β_nom
     exactly. The Routh–Hurwitz boundary in closed form. The extra solves use the
-    parameter set of :mod:`hydrajax.workflows.ch5`."""
+    parameter set of :mod:`hydrajax.workflows.bulk_modulus_robustness`."""
     import jax.numpy as jnp
     import numpy as np
 
-    from ..workflows import ch5, tracking
+    from ..systems.linear import routh_hurwitz_boundary
+    from ..workflows import bulk_modulus_robustness as ch5
 
     spec = json.loads(ds.attrs["hydrajax_spec"])
     trajectory = _ch5_trajectory(spec)
@@ -109,7 +110,7 @@ def _ch5_robustness_summary(ds) -> dict:
     kp = p.get("controller.position_gain", kp0)
     kv = p.get("controller.velocity_gain", kv0)
     force_gain = p.get("controller.force_gain", ch5.FORCE_GAIN)
-    _, beta_star = tracking.routh_hurwitz_boundary(ch5.MASS, ch5.DAMPING, ch5.STIFFNESS,
+    _, beta_star = routh_hurwitz_boundary(ch5.MASS, ch5.DAMPING, ch5.STIFFNESS,
                                                    kp, kv, force_gain)
     out["beta_marginal_ratio_analytic"] = float(beta_star) / ch5.NOMINAL_BULK_MODULUS
     if "singular_perturbation" not in results:
@@ -143,7 +144,7 @@ def _ch5_robustness_figures(ds, out_dir: Path) -> list[Path]:
     ``reference`` and ``tracking_error``."""
     import numpy as np
 
-    from .figures import _pyplot, _save
+    from .figures import pyplot as _pyplot, save as _save
 
     models = [(m, c) for m, c in _CH5_MODELS if f"tracking_error_{m}" in ds
               and f"reference_{m}" in ds]

@@ -37,10 +37,10 @@ def register(subparsers) -> None:
 
 
 def load_chart(path: Path):
-    """The :class:`~hydrajax.workflows.accuracy.AccuracyChart` stored at ``path``."""
+    """The :class:`~hydrajax.workflows.valve_accuracy.AccuracyChart` stored at ``path``."""
     import xarray as xr
 
-    from ..workflows.accuracy import AccuracyChart
+    from ..workflows.valve_accuracy import AccuracyChart
 
     store = path if path.name.endswith(".zarr") else path / "results.zarr"
     if not store.exists():
@@ -55,7 +55,7 @@ def load_chart(path: Path):
 
 
 def run(args) -> int:
-    from ..workflows.accuracy import ChartQueryError, query_chart
+    from ..workflows.valve_accuracy import ChartQueryError, query_chart
 
     omega_h = args.omega_h if args.omega_h is not None else (
         2 * math.pi * args.f_h if args.f_h is not None else None)

@@ -236,7 +236,7 @@ def run_predict_diagnosed(args) -> int:
     from ..kernel.simulate import simulate
     from ..workflows.diagnosis.data import DataError, read_time_series
     from ..workflows.diagnosis.rig import Rig
-    from ..workflows.diagnosis.timeseries import REFERENCE_SETTINGS
+    from ..workflows.diagnosis.records import REFERENCE_SETTINGS
 
     r = dict(raw["rig"])
     r["fit"] = tuple(r["fit"])
@@ -281,7 +281,7 @@ def _system_from(rig, m, data):
     import equinox as eqx
     import jax.numpy as jnp
 
-    from ..workflows.diagnosis.system import plant_for
+    from ..workflows.diagnosis.time_series import plant_for
 
     plant = plant_for(rig, data)
     vals = {"flow_coefficient": m["alpha"], "lap": m["lap"], "null_opening": m["null_opening"],

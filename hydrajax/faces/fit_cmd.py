@@ -308,7 +308,7 @@ _CSV_UNIT = re.compile(r"^\s*(?P<label>.*?)\s*[\[(](?P<unit>[^\])]*)[\])]\s*$")
 def _read_input(path: Path, column: str | None):
     """(header, rows (list of lists of str), current [A] as array)."""
     from ..io import is_bench_file, read_bench_curve
-    from ..io.bench import _registry
+    from ..io.bench_curves import _registry
 
     if is_bench_file(path):
         c = read_bench_curve(path, expect_x="current")

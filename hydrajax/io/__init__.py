@@ -1,6 +1,6 @@
 """Readers and writers of data files (bench exports, fitted-model files)."""
 
-from .bench import (
+from .bench_curves import (
     BenchCurve as BenchCurve,
     BenchFormatError as BenchFormatError,
     is_bench_file as is_bench_file,

@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pydantic
 
+# the studies register the builders, metric kinds and analyses their configs name
+from ...workflows import bulk_modulus_robustness as _robustness, valve_accuracy as _accuracy  # noqa: F401
 from ...workflows.sweep import (
     Axis,
     MetricSpec,

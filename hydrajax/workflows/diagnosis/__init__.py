@@ -4,6 +4,6 @@ effect, add it and show the gap shrink. See ``docs/diagnosis.md``."""
 from .effects import STATIC_EFFECTS as STATIC_EFFECTS, SYSTEM_EFFECTS as SYSTEM_EFFECTS
 from .generator import generate as generate, generate_seeds as generate_seeds
 from .rig import Rig as Rig
-from .system import diagnose_time_series as diagnose_time_series
-from .timeseries import TimeSeries as TimeSeries
+from .time_series import diagnose_time_series as diagnose_time_series
+from .records import TimeSeries as TimeSeries
 from .workflow import diagnose as diagnose

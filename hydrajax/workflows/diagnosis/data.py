@@ -13,7 +13,7 @@ import numpy as np
 
 from ...io.cells import finite_number
 from .rig import DEFAULT_FIT, Rig
-from .timeseries import TimeSeries
+from .records import TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
 #: Fewer rows than this cannot support a baseline calibration plus candidates.

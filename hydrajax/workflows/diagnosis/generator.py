@@ -27,7 +27,7 @@ from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ...kernel.status import Status
 from .effects import SYSTEM_EFFECTS
-from .timeseries import DEFAULT_SIGMA, TimeSeries
+from .records import DEFAULT_SIGMA, TimeSeries
 
 EXCITATIONS = ("multisine", "chirp", "steps", "null", "resonance")
 

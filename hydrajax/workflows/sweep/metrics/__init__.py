@@ -1,8 +1,10 @@
-"""Registry of per-scenario metric kinds (one module per family)."""
+"""Registry of per-scenario metric kinds (one module per family).
+
+Generic kinds live here; a study registers its own from its package (e.g.
+:mod:`hydrajax.workflows.bulk_modulus_robustness.metrics`)."""
 
 from . import errors as errors  # noqa: F401  (registers its kinds)
 from . import saturation as saturation  # noqa: F401  (fraction_at_limit)
-from . import tracking as tracking  # noqa: F401  (last_period_max_abs, growth_per_period)
 from .base import (
     AbstractMetric as AbstractMetric,
     MetricOptions as MetricOptions,

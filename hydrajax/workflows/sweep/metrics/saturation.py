@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import pydantic
 
-from ...tracking import fraction_at_limit
 from .base import AbstractMetric, MetricOptions, register_metric
 
 
@@ -21,6 +21,11 @@ class FractionAtLimitOptions(MetricOptions):
     model: str
     output: str = "x_v"
     limit: float = pydantic.Field(gt=0)
+
+
+def fraction_at_limit(signal, limit):
+    """Share of the samples of ``signal`` with |signal| >= ``limit`` [-]."""
+    return jnp.mean((jnp.abs(signal) >= limit).astype(float))
 
 
 @register_metric("fraction_at_limit")

@@ -1,8 +1,10 @@
-"""Registry of model builders used by sweeps (one module per model family)."""
+"""Registry of model builders used by sweeps (one module per model family).
+
+The engine ships the generic open-loop families of :mod:`.valve_cylinder`; a
+study registers its own builders from its own package (e.g.
+:mod:`hydrajax.workflows.valve_accuracy.models`); the engine imports no study."""
 
 from . import valve_cylinder as valve_cylinder  # noqa: F401  (registers its builders)
-from . import ch3 as ch3  # noqa: F401  (registers ch3_full, ch3_simplified)
-from . import ch5 as ch5  # noqa: F401  (registers ch5_singular_perturbation, ch5_feedback_linearising, ch5_pid)
 from .base import (
     REQUIRED as REQUIRED,
     AbstractModelBuilder as AbstractModelBuilder,

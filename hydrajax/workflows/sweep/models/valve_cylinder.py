@@ -63,7 +63,7 @@ PARAMETERS = {
 }
 
 
-class _OpenLoopFamily(AbstractModelBuilder):
+class AbstractOpenLoopFamily(AbstractModelBuilder):
     parameters = PARAMETERS
 
     @staticmethod
@@ -88,12 +88,12 @@ class _OpenLoopFamily(AbstractModelBuilder):
         bad = np.abs(lap) >= stroke
         if np.any(bad):
             errors.append(("valve.lap", f"expected |valve.lap| < valve.spool_stroke (got lap "
-                                        f"{_first(lap, bad)} m with spool_stroke {_first(stroke, bad)} m)"))
+                                        f"{first_offender(lap, bad)} m with spool_stroke {first_offender(stroke, bad)} m)"))
         ps, pr = p["supply.supply_pressure"], p["supply.return_pressure"]
         bad = ps <= pr
         if np.any(bad):
             errors.append(("supply.supply_pressure", "expected supply.supply_pressure > supply.return_pressure "
-                                                     f"(got {_first(ps, bad)} Pa <= {_first(pr, bad)} Pa)"))
+                                                     f"(got {first_offender(ps, bad)} Pa <= {first_offender(pr, bad)} Pa)"))
         return errors
 
     def derived(self, p):
@@ -124,13 +124,14 @@ class _OpenLoopFamily(AbstractModelBuilder):
         return cylinder, load, supply
 
 
-def _first(values, mask):
+def first_offender(values, mask):
+    """The first value of ``values`` where ``mask`` is true, formatted ``:g`` (for messages)."""
     mask = np.asarray(mask)
     return f"{np.broadcast_to(np.asarray(values), mask.shape).ravel()[np.argmax(mask.ravel())]:g}"
 
 
 @register_model("valve_cylinder")
-class FullValveCylinderModel(_OpenLoopFamily):
+class FullValveCylinderModel(AbstractOpenLoopFamily):
     """Full compressible model: ValveCylinderSystem + UnifiedProportionalValve."""
 
     def build(self, p):
@@ -142,7 +143,7 @@ class FullValveCylinderModel(_OpenLoopFamily):
 
 
 @register_model("incompressible")
-class IncompressibleValveCylinderModel(_OpenLoopFamily):
+class IncompressibleValveCylinderModel(AbstractOpenLoopFamily):
     """Simplified model (3.3): IncompressibleSystem + PiecewiseLinearValve.
 
     Uses the same parameters as ``valve_cylinder``; β, V_t and the transition

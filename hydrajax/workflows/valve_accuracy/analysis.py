@@ -115,7 +115,7 @@ def deviation_from_reference_set(ds, metric: str, set_dim: str = "set") -> dict:
 
 # --- the Chapter 3 summary -------------------------------------------------------
 
-def ch3_summary(ds, *, reference_set: str | None = None, bound: float = THESIS_BOUND,
+def accuracy_summary(ds, *, reference_set: str | None = None, bound: float = THESIS_BOUND,
                 ratio: float = THESIS_RATIO, freq_dim: str = "f_over_fh", lap_dim: str = "lap",
                 set_dim: str = "set") -> dict:
     """The summary.json keys of the Chapter 3 accuracy grid (see module doc)."""

@@ -10,7 +10,7 @@ from ..fitting import FitParameter, FitSettings
 from .effects import system_effects
 from .localise import localise_time_series
 from .rig import RIG_PARAMETERS
-from .timeseries import DEFAULT_SIGMA, integration_error, time_series_channel
+from .records import DEFAULT_SIGMA, integration_error, time_series_channel
 from .workflow import diagnose
 
 #: Fewest RK4 steps per sample interval. On the test rig (f_h = 95 Hz) 8 steps

@@ -1,13 +1,13 @@
 """Tracking metrics: the last-period error and the free-response growth rate
-(the definitions of :mod:`hydrajax.workflows.tracking`)."""
+(the definitions of :mod:`.tracking`), registered with the sweep engine."""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 import pydantic
 
-from ...tracking import window_growth
-from .base import AbstractMetric, MetricOptions, register_metric
+from ..sweep.metrics import AbstractMetric, MetricOptions, register_metric
+from .tracking import window_growth
 
 
 class WindowPeriodsOptions(MetricOptions):
@@ -61,7 +61,7 @@ class GrowthOptions(WindowPeriodsOptions):
 @register_metric("growth_per_period")
 class GrowthPerPeriod(AbstractMetric):
     """σT: log growth per period of the free response in the error, from the period
-    differences inside the window (:func:`hydrajax.workflows.tracking.window_growth`,
+    differences inside the window (:func:`.tracking.window_growth`,
     noise floor max(1e-12 m, 1e-4·max|e|, 1e-6·max|x_d|)). Negative: decaying;
     −inf: the free response decayed below the noise floor. Needs at least three
     window periods (two period differences)."""

@@ -1,5 +1,5 @@
 """The Chapter 3 accuracy models: the open-loop valve–cylinder family of
-:mod:`.valve_cylinder` with the options the accuracy study needs.
+:mod:`hydrajax.workflows.sweep.models.valve_cylinder` with the options the accuracy study needs.
 
 * ``ch3_full`` — the full compressible model (eqs. 3.2, 3.4, or 3.6 with
   ``cylinder.constant_volume = true``);
@@ -35,16 +35,16 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from ....components import OpenLoop, PiecewiseLinearValve, Sine, UnifiedProportionalValve
-from ....systems import (
+from ...components import OpenLoop, PiecewiseLinearValve, Sine, UnifiedProportionalValve
+from ...systems import (
     IncompressibleSystem,
     ValveCylinderSystem,
     hydraulic_damping_ratio,
     hydraulic_natural_frequency,
 )
-from .base import REQUIRED, ParamSpec, register_model
-from .valve_cylinder import PARAMETERS as _BASE
-from .valve_cylinder import _first, _OpenLoopFamily
+from ..sweep.models import REQUIRED, ParamSpec, register_model
+from ..sweep.models.valve_cylinder import PARAMETERS as _BASE
+from ..sweep.models.valve_cylinder import first_offender, AbstractOpenLoopFamily
 
 #: Midpoint nodes per half period for the quasi-static travel D (the integrand
 #: has kinks at the land openings, so the midpoint rule's error is O(1/n²)).
@@ -67,7 +67,7 @@ PARAMETERS.update({
 })
 
 
-class _Ch3Family(_OpenLoopFamily):
+class _Ch3Family(AbstractOpenLoopFamily):
     parameters = PARAMETERS
 
     @staticmethod
@@ -112,7 +112,7 @@ class _Ch3Family(_OpenLoopFamily):
         errors = super().consistency_errors({**p, "valve.lap": np.asarray(self.lap(p))})
         if p.get("valve.lap_ratio") is not None and np.any(np.asarray(p["valve.lap"]) != 0):
             errors.append(("valve.lap", "give valve.lap or valve.lap_ratio, not both (got lap "
-                                        f"{_first(p['valve.lap'], np.asarray(p['valve.lap']) != 0)} m)"))
+                                        f"{first_offender(p['valve.lap'], np.asarray(p['valve.lap']) != 0)} m)"))
         if p.get("cylinder.damping_ratio") is not None:
             leak0 = np.asarray(p["cylinder.leakage_coefficient"])
             if np.any(leak0 != 0):
@@ -125,8 +125,8 @@ class _Ch3Family(_OpenLoopFamily):
                                                           p["load.mass"], p["cylinder.total_volume"], 0.0,
                                                           p["valve.flow_pressure_coefficient"]))
                 errors.append(("cylinder.damping_ratio",
-                               f"expected >= K_c/A·√(βm/V_t) = {_first(zmin, bad)} so that R_ip >= 0 (got "
-                               f"{_first(p['cylinder.damping_ratio'], bad)})"))
+                               f"expected >= K_c/A·√(βm/V_t) = {first_offender(zmin, bad)} so that R_ip >= 0 (got "
+                               f"{first_offender(p['cylinder.damping_ratio'], bad)})"))
         if p.get("initial.centred", False) and np.any(np.asarray(p["initial.position"]) != 0):
             errors.append(("initial.position", "give initial.position or initial.centred = true, not both"))
         return errors

@@ -1,4 +1,4 @@
-"""Tracking analysis of closed loops: errors, stability verdicts, β sweeps.
+"""Tracking analysis of closed loops: errors, stability verdicts, β sweeps (Chapter 5).
 
 Works on any closed loop built as a ``ValveCylinderSystem`` (or a system that
 wraps one) whose controller follows a periodic reference x_d(t) with period T.
@@ -51,9 +51,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..kernel.simulate import simulate
-from ..kernel.solver import SolverSettings
-from ..kernel.status import Status
+from ...kernel.simulate import simulate
+from ...kernel.solver import SolverSettings
+from ...kernel.status import Status
+from ..sweep.metrics.saturation import fraction_at_limit
 
 
 class Verdict(enum.IntEnum):
@@ -118,11 +119,6 @@ def window_growth(error, reference, window_periods: int, period=1.0,
     slope = (jnp.sum(w * (tk - t_mean) * (logr - l_mean))
              / jnp.maximum(jnp.sum(w * (tk - t_mean) ** 2), 1e-300))
     return jnp.where(count >= 2, slope, -jnp.inf)
-
-
-def fraction_at_limit(signal, limit):
-    """Share of the samples of ``signal`` with |signal| >= ``limit`` [-]."""
-    return jnp.mean((jnp.abs(signal) >= limit).astype(float))
 
 
 def window_metrics(error, reference, spool, window_periods: int, period, spool_stroke,
@@ -293,55 +289,3 @@ def robust_range(ratios, verdicts, max_errors, error_bound):
         return None
     r = np.asarray(ratios)
     return float(r[best[0]]), float(r[best[1] - 1])
-
-
-# --- the linearised closed loop under exact cancellation --------------------------
-
-def closed_loop_polynomial(bulk_modulus, mass, damping, stiffness, position_gain,
-                           velocity_gain, force_gain):
-    """Coefficients (a_3, a_2, a_1, a_0) of the error dynamics' characteristic polynomial.
-
-    With exact cancellation the plant under law (5.11) is εḞ = −K(F − h) (5.12b);
-    with y = F − h, m(ë + k_v ė + k_p e) = y (5.14a), and Ḟ − Ḟ_d = m e''' + b ë + k ė
-    from (5.12a), this is the linear third-order error equation
-
-        m e''' + (b + cm) ë + (k + c m k_v) ė + c m k_p e = −Ḟ_d,   c = βK,
-
-    whose characteristic polynomial, divided by m, is
-    s³ + (b/m + c) s² + (k/m + c k_v) s + c k_p."""
-    c = bulk_modulus * force_gain
-    return (1.0, damping / mass + c, stiffness / mass + c * velocity_gain, c * position_gain)
-
-
-def routh_hurwitz_boundary(mass, damping, stiffness, position_gain, velocity_gain,
-                           force_gain):
-    """(β_low, β*) [Pa]: the loop of :func:`closed_loop_polynomial` is unstable for
-    β_low < β < β* and stable outside (all coefficients are positive for β > 0).
-
-    Routh–Hurwitz for s³ + a_2 s² + a_1 s + a_0 requires a_2 a_1 > a_0:
-    (b/m + c)(k/m + c k_v) > c k_p, i.e. the quadratic in c = βK
-
-        k_v c² + (b k_v/m + k/m − k_p) c + b k/m² > 0,
-
-    negative between its roots c_1 < c_2 (real when
-    (k_p − k/m − b k_v/m)² > 4 k_v b k/m²). Returns (c_1/K, c_2/K); β* = c_2/K is
-    the marginal-stability point. Differentiable (``jax.grad``)."""
-    m, b, k = mass, damping, stiffness
-    qa = velocity_gain
-    qb = b * velocity_gain / m + k / m - position_gain
-    qc = b * k / m**2
-    disc = jnp.sqrt(qb * qb - 4 * qa * qc)
-    c1 = (-qb - disc) / (2 * qa)
-    c2 = (-qb + disc) / (2 * qa)
-    return c1 / force_gain, c2 / force_gain
-
-
-def error_frequency_response(omega, bulk_modulus, mass, damping, stiffness, position_gain,
-                             velocity_gain, force_gain):
-    """E(jω)/X_d(jω) of the exactly cancelled loop [-]:
-    −jω(m(jω)² + b jω + k) / (m·P(jω)), P of :func:`closed_loop_polynomial`."""
-    s = 1j * omega
-    a3, a2, a1, a0 = closed_loop_polynomial(bulk_modulus, mass, damping, stiffness,
-                                            position_gain, velocity_gain, force_gain)
-    return -s * (mass * s * s + damping * s + stiffness) / (mass * (a3 * s**3 + a2 * s**2
-                                                                     + a1 * s + a0))

@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures import _pyplot, _save
+from ._plot import pyplot, save
 
 
 def typical_response(ds, out_dir: Path, *, f_over_fh: float, set_label: str | None = None,
                      stem: str = "typical_response", title_frequency: str = "") -> list[Path]:
-    plt = _pyplot()
+    plt = pyplot()
     set_label = set_label if set_label is not None else str(ds["set"].values[0])
     sub = ds.sel(set=set_label).sel(f_over_fh=f_over_fh, method="nearest")
     laps = [str(v) for v in ds["lap"].values]
@@ -44,11 +44,11 @@ def typical_response(ds, out_dir: Path, *, f_over_fh: float, set_label: str | No
     ratio = float(sub["f_over_fh"])
     fig.suptitle(f"Typical response, set {set_label}: f/f_h = {ratio:.3f} (f = {ratio * fh:.1f} Hz"
                  f"{title_frequency}) (cf. thesis Figs. 3.3, 3.5)", fontsize=9)
-    return _save(fig, plt, out_dir, stem)
+    return save(fig, plt, out_dir, stem)
 
 
 def errors_vs_frequency(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "errors_vs_frequency") -> list[Path]:
-    plt = _pyplot()
+    plt = pyplot()
     paths = []
     x = np.asarray(ds["f_over_fh"].values, float)
     markers = ["o", "s", "^", "v", "D", "x"]
@@ -72,7 +72,7 @@ def errors_vs_frequency(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "
         fig.suptitle("Errors of the simplified valve model (3.3) over the Table 3.1 sets "
                      f"(cf. thesis Fig. {'3.4' if lap.startswith('under') else '3.6'}); missing points: "
                      "piston left the stroke", fontsize=9)
-        paths += _save(fig, plt, out_dir, f"{stem}_{lap}")
+        paths += save(fig, plt, out_dir, f"{stem}_{lap}")
     return paths
 
 
@@ -83,7 +83,7 @@ def flow_vs_spool(out_dir: Path, *, flow_coefficient=10e-6, spool_stroke=10e-3, 
 
     from ..components import PiecewiseLinearValve, Supply
 
-    plt = _pyplot()
+    plt = pyplot()
     supply = Supply(supply_pressure, return_pressure)
     dp = supply_pressure - return_pressure
     x = np.linspace(-1.2 * spool_stroke, 1.2 * spool_stroke, 961)
@@ -102,13 +102,13 @@ def flow_vs_spool(out_dir: Path, *, flow_coefficient=10e-6, spool_stroke=10e-3, 
         ax.legend(fontsize=7)
     axes[0].set_ylabel("Q_1 = Q_2 = Q_L [L/s]")
     fig.suptitle("Simplified valve flow against spool position, eq. (2.12)", fontsize=9)
-    return _save(fig, plt, out_dir, stem)
+    return save(fig, plt, out_dir, stem)
 
 
 def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accuracy_chart") -> list[Path]:
-    from ..workflows.accuracy import AccuracyChart
+    from ...workflows.valve_accuracy import AccuracyChart
 
-    plt = _pyplot()
+    plt = pyplot()
     chart = AccuracyChart.from_dataset(ds)
     n = len(chart.lap_ratio)
     cols = min(n, 4)
@@ -133,7 +133,7 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
             ax.set_xlabel("log10(f/f_h)")
     fig.colorbar(cs, ax=axes.ravel().tolist(), label="log10 e_inf")
     fig.suptitle(f"e_inf of the simplified valve model; red: e_inf = {100 * bound:g} %", fontsize=9)
-    paths = _save(fig, plt, out_dir, stem, tight=False)
+    paths = save(fig, plt, out_dir, stem, tight=False)
     # The frequency limit over (ζ_h, ε/L).
     lim = np.array([[chart.limit(z, lr, bound)["f_over_fh"] for lr in chart.lap_ratio] for z in chart.zeta])
     fig, ax = plt.subplots(figsize=(5.6, 4.2))
@@ -144,4 +144,4 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
     ax.set_xlabel("lap ratio ε/L [1] (< 0 overlapped, > 0 underlapped)")
     ax.set_ylabel("ζ_h [1]")
     ax.set_title("A-priori accuracy chart (constant chamber volumes, eq. 3.6)", fontsize=9)
-    return paths + _save(fig, plt, out_dir, stem + "_limit")
+    return paths + save(fig, plt, out_dir, stem + "_limit")

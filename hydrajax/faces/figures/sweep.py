@@ -1,4 +1,5 @@
-"""Figures of sweep results (matplotlib, Agg backend; PNG and PDF)."""
+"""Figures any sweep configuration can ask for (``[[outputs.figures]]``): metrics
+against an axis, and stored traces."""
 
 from __future__ import annotations
 
@@ -6,14 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
+from ._plot import pyplot, save
 
 
 def _label(ds, name: str) -> str:
@@ -35,7 +29,7 @@ def _selected(ds, select: dict):
 
 def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
     """Metrics against ``x``, one line per entry of ``lines`` (and per metric)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     styles = ["-o", "--s", ":^", "-.v"]
     entries = [None] if fig_cfg.lines is None else list(ds[fig_cfg.lines].values)
@@ -57,12 +51,12 @@ def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title(fig_cfg.title or ", ".join(fig_cfg.metrics), fontsize=9)
-    return _save(fig, plt, out_dir, fig_cfg.file)
+    return save(fig, plt, out_dir, fig_cfg.file)
 
 
 def trace_figure(ds, fig_cfg, out_dir: Path, select: dict, models: list[str]) -> list[Path]:
     """The stored last-period trace of every model for the selected scenario."""
-    plt = _pyplot()
+    plt = pyplot()
     sub = _selected(ds, select)
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for m in models:
@@ -76,7 +70,7 @@ def trace_figure(ds, fig_cfg, out_dir: Path, select: dict, models: list[str]) ->
                  fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend()
-    return _save(fig, plt, out_dir, fig_cfg.file)
+    return save(fig, plt, out_dir, fig_cfg.file)
 
 
 def _fmt(value, unit) -> str:
@@ -86,23 +80,9 @@ def _fmt(value, unit) -> str:
     return f"{float(value):.4g} {unit}".strip()
 
 
-def _save(fig, plt, out_dir: Path, stem: str, tight: bool = True) -> list[Path]:
-    """``stem.png`` and ``stem.pdf``; ``tight=False`` keeps a figure's own layout."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = []
-    if tight:
-        fig.tight_layout()
-    for ext in ("png", "pdf"):
-        path = out_dir / f"{stem}.{ext}"
-        fig.savefig(path, dpi=150)
-        paths.append(path)
-    plt.close(fig)
-    return paths
-
-
 def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
     """All figures a configuration asks for, written to ``out_dir``."""
-    from .config import axis_value
+    from ..config import axis_value
 
     spec = loaded.spec
     paths = []

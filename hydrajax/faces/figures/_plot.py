@@ -1,0 +1,28 @@
+"""The plotting back end of every figure: matplotlib on Agg, PNG and PDF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save(fig, plt, out_dir: Path, stem: str, tight: bool = True) -> list[Path]:
+    """``stem.png`` and ``stem.pdf``; ``tight=False`` keeps a figure's own layout."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    if tight:
+        fig.tight_layout()
+    for ext in ("png", "pdf"):
+        path = out_dir / f"{stem}.{ext}"
+        fig.savefig(path, dpi=150)
+        paths.append(path)
+    plt.close(fig)
+    return paths
