@@ -157,7 +157,7 @@ def test_units_converted_to_si():
 
 def test_flow_units(tmp_path):
     # 40 L/min = 40e-3/60 m^3/s; 1 bar = 1e5 Pa
-    from hydrajax.faces.config.units import to_si
+    from hydrajax.units import to_si
 
     assert to_si("40 L/min", "m^3/s") == pytest.approx(40e-3 / 60, rel=1e-14)
     assert to_si("137.9 bar", "Pa") == pytest.approx(1.379e7, rel=1e-14)

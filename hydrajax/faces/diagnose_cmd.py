@@ -103,7 +103,7 @@ def _run_series(args, names):
 
 
 def _run_bench(args, names):
-    from ..faces.config.units import QuantityError, to_si
+    from ..units import QuantityError, to_si
     from ..io import BenchFormatError, read_bench_curve
     from ..workflows.diagnosis.data import DataError
     from ..workflows.diagnosis.static import StaticCurve, diagnose_static

@@ -69,7 +69,7 @@ def register(subparsers) -> None:
 
 
 def _q(cfg_path, key, value, unit):
-    from .config.units import QuantityError, to_si
+    from ..units import QuantityError, to_si
 
     try:
         return to_si(value, unit)
@@ -308,7 +308,7 @@ _CSV_UNIT = re.compile(r"^\s*(?P<label>.*?)\s*[\[(](?P<unit>[^\])]*)[\])]\s*$")
 def _read_input(path: Path, column: str | None):
     """(header, rows (list of lists of str), current [A] as array)."""
     from ..io import is_bench_file, read_bench_curve
-    from ..io.bench_curves import _registry
+    from ..units import registry
 
     if is_bench_file(path):
         c = read_bench_curve(path, expect_x="current")
@@ -320,7 +320,7 @@ def _read_input(path: Path, column: str | None):
     if not table or not any(cell.strip() for cell in table[0]):
         raise ConfigError(f"{path}: the file is empty; expected a CSV header such as 'I [A]'")
     header, rows = table[0], [r for r in table[1:] if any(cell.strip() for cell in r)]
-    ureg = _registry()
+    ureg = registry()
     chosen = None
     for i, name in enumerate(header):
         if column is not None and name != column:

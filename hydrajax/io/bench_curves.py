@@ -20,13 +20,13 @@ The format (one header row, tab-separated, pairs of X/Y columns per plot):
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import re
 from pathlib import Path
 
 import numpy as np
-import pint
+
+from ..units import registry
 
 PREFIXES = {"p": 1e-12, "n": 1e-9, "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "m": 1e-3, "k": 1e3,
             "M": 1e6, "G": 1e9}
@@ -51,11 +51,6 @@ QUANTITIES = {"current": "[current]", "flow": "[length] ** 3 / [time]",
 
 class BenchFormatError(ValueError):
     """A bench file could not be read; the message names the file, row/column and problem."""
-
-
-@functools.lru_cache(maxsize=1)
-def _registry() -> pint.UnitRegistry:
-    return pint.UnitRegistry()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,7 +102,7 @@ def parse_number(cell: str) -> float:
 
 def _unit_factor(path, column, header_unit, override, expect):
     """(factor to SI, SI unit name) for a column's numbers."""
-    ureg = _registry()
+    ureg = registry()
     where = f"{path}, column {column!r}"
     if override is not None:
         spelled = UNIT_ALIASES.get(override, override)

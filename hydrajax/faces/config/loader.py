@@ -28,12 +28,9 @@ from ...workflows.sweep import (
 from ...workflows.sweep.metrics import get_metric, metric_names
 from ...workflows.sweep.models import REQUIRED, get_model, model_names
 from ...workflows.sweep.scenario import variable_info
-from .schema import SweepConfig, format_loc
-from .units import QuantityError, to_si
-
-
-class ConfigError(ValueError):
-    """An invalid configuration file; the message names file, key path and expectation."""
+from .schema import SweepConfig
+from ...io.schema import ConfigError, error_lines
+from ...units import QuantityError, to_si
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,16 +78,7 @@ def load_config(path: str | Path, *, smoke: bool = False,
     try:
         cfg = SweepConfig.model_validate(raw)
     except pydantic.ValidationError as err:
-        for e in err.errors():
-            loc, holder = format_loc(e["loc"])
-            if e["type"] == "extra_forbidden":
-                allowed = sorted(holder.model_fields) if holder is not None else []
-                errors.add(loc, "unknown key" + (f"; expected one of: {', '.join(allowed)}"
-                                                 if allowed else ""))
-            elif e["type"] == "missing":
-                errors.add(loc, "required key missing")
-            else:
-                errors.add(loc, f"{e['msg']} (got {e['input']!r})")
+        errors.lines += error_lines(err, SweepConfig, path)
         errors.raise_if_any()
     spec = _to_spec(cfg, path, text, errors, smoke)
     errors.raise_if_any()
@@ -326,15 +314,8 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
         try:
             opts = kind.options.model_validate(mc.model_extra or {})
         except pydantic.ValidationError as err:
-            for e in err.errors():
-                loc = ".".join(str(x) for x in e["loc"])
-                if e["type"] == "extra_forbidden":
-                    errors.add(f"{key}.{loc}", "unknown key; expected one of: kind, "
-                                               + ", ".join(sorted(kind.options.model_fields)))
-                elif e["type"] == "missing":
-                    errors.add(f"{key}.{loc}", "required key missing")
-                else:
-                    errors.add(f"{key}.{loc}", f"{e['msg']} (got {e['input']!r})")
+            errors.lines += error_lines(err, kind.options, path, prefix=f"{key}.",
+                                        also_allowed=("kind",))
             continue
         for model, output in kind.needs(opts):
             if model not in model_names_:

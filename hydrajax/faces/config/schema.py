@@ -11,14 +11,11 @@ from typing import Annotated, Literal
 import pydantic
 from pydantic import ConfigDict, Field, StrictBool, StrictFloat, StrictInt, StrictStr
 
+from ...io.schema import Strict
 from ...kernel.solver import SOLVERS
 
 Quantity = StrictFloat | StrictInt | StrictStr
 Value = StrictBool | StrictFloat | StrictInt | StrictStr
-
-
-class Strict(pydantic.BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class SolverConfig(Strict):
@@ -145,43 +142,3 @@ class SweepConfig(Strict):
     outputs: OutputsConfig = OutputsConfig()
     summary: SummaryConfig = SummaryConfig()
     smoke: SmokeConfig = SmokeConfig()
-
-
-def format_loc(loc: tuple) -> tuple[str, type[pydantic.BaseModel] | None]:
-    """``("axes", 0, "name")`` -> ``"axes[0].name"``, and the model class that
-    holds the last key (to list the allowed keys); discriminator tags are dropped."""
-    import typing
-
-    text = ""
-    cls = SweepConfig
-    holder = None
-    pending = None  # annotation awaiting a key/index/tag
-    for part in loc:
-        if pending is not None:
-            origin = typing.get_origin(pending)
-            args = [a for a in typing.get_args(pending) if a is not type(None)]
-            if origin is Annotated:
-                pending = args[0]
-                origin = typing.get_origin(pending)
-                args = [a for a in typing.get_args(pending) if a is not type(None)]
-            if origin in (list, dict):
-                text += f"[{part}]" if isinstance(part, int) else f".{part}"
-                pending = args[-1]
-                continue
-            members = [a for a in args if isinstance(a, type) and issubclass(a, pydantic.BaseModel)]
-            if len(members) > 1:  # tagged union: this part is the tag
-                tagged = [m for m in members if part in typing.get_args(m.model_fields["kind"].annotation)]
-                cls = tagged[0] if tagged else None
-                pending = None
-                continue
-            cls = members[0] if members else (pending if isinstance(pending, type)
-                                              and issubclass(pending, pydantic.BaseModel) else None)
-            pending = None
-        holder = cls
-        text += f".{part}" if text else str(part)
-        if cls is None or not isinstance(part, str) or part not in cls.model_fields:
-            cls = None
-            continue
-        pending = cls.model_fields[part].annotation
-        cls = None
-    return text, holder

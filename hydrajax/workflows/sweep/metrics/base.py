@@ -15,6 +15,8 @@ from collections.abc import Callable, Mapping
 
 import pydantic
 
+from ...._registry import Registry
+
 
 class MetricOptions(pydantic.BaseModel):
     """Base of metric option models: unknown keys are errors."""
@@ -42,25 +44,9 @@ class AbstractMetric(abc.ABC):
         return type(self).__name__
 
 
-_METRICS: dict[str, AbstractMetric] = {}
-
-
-def register_metric(name: str):
-    def deco(cls):
-        if name in _METRICS:
-            raise ValueError(f"metric kind {name!r} is already registered")
-        _METRICS[name] = cls()
-        return cls
-
-    return deco
-
-
-def get_metric(name: str) -> AbstractMetric:
-    try:
-        return _METRICS[name]
-    except KeyError:
-        raise KeyError(f"unknown metric kind {name!r}; expected one of {sorted(_METRICS)}") from None
-
-
-def metric_names() -> list[str]:
-    return sorted(_METRICS)
+#: The metric kinds by name.
+METRICS: Registry[AbstractMetric] = Registry("metric kind")
+#: Class decorator: register a metric class (instantiated without arguments) under a name.
+register_metric = METRICS.register_class
+get_metric = METRICS.__getitem__
+metric_names = METRICS.names

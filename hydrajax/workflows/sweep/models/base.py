@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 
 import numpy as np
+
+from ...._registry import Registry
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,28 +105,9 @@ class AbstractModelBuilder(abc.ABC):
         return np.ones(n)
 
 
-_MODELS: dict[str, AbstractModelBuilder] = {}
-
-
-def register_model(name: str) -> Callable[[type], type]:
-    """Class decorator: register a builder class (instantiated without
-    arguments) under ``name``."""
-
-    def deco(cls):
-        if name in _MODELS:
-            raise ValueError(f"model builder {name!r} is already registered")
-        _MODELS[name] = cls()
-        return cls
-
-    return deco
-
-
-def get_model(name: str) -> AbstractModelBuilder:
-    try:
-        return _MODELS[name]
-    except KeyError:
-        raise KeyError(f"unknown model builder {name!r}; expected one of {sorted(_MODELS)}") from None
-
-
-def model_names() -> list[str]:
-    return sorted(_MODELS)
+#: The model builders by name.
+MODELS: Registry[AbstractModelBuilder] = Registry("model builder")
+#: Class decorator: register a builder class (instantiated without arguments) under a name.
+register_model = MODELS.register_class
+get_model = MODELS.__getitem__
+model_names = MODELS.names

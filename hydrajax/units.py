@@ -1,4 +1,10 @@
-"""Physical quantities in configuration files: SI numbers or strings with units."""
+"""Physical quantities: one pint registry for the whole package, and conversions to SI.
+
+Every place that reads a quantity (configuration files, command-line options,
+bench-file headers, figures that show psi or GPM) goes through this module, so
+that a unit means the same everywhere. ``GPM`` is the US gallon per minute
+(pint's ``gallon``), ``psi`` the pound-force per square inch.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +16,7 @@ import pint
 
 @functools.lru_cache(maxsize=1)
 def registry() -> pint.UnitRegistry:
+    """The package's unit registry (one per process)."""
     return pint.UnitRegistry()
 
 
@@ -44,3 +51,11 @@ def to_si(value, unit: str) -> float:
     if not math.isfinite(x):
         raise QuantityError(f"expected a finite number (got {value!r})")
     return x
+
+
+@functools.lru_cache(maxsize=None)
+def factor(unit: str, to: str) -> float:
+    """How many ``to`` one ``unit`` is: ``factor("psi", "Pa")`` = 6894.757…;
+    ``factor("m^3/s", "gallon/minute")`` converts SI flow to GPM."""
+    ureg = registry()
+    return float(ureg.Quantity(1.0, unit).to(to).magnitude)
