@@ -19,9 +19,9 @@ from scipy.interpolate import CubicSpline
 from hydrajax.faces.cli import main
 from hydrajax.kernel import SolverSettings, simulate
 from hydrajax.kernel.fixed_step import simulate_fixed_step
+from hydrajax.io import DataError
 from hydrajax.workflows.actuator import (
     EFFECTS,
-    RecordError,
     build_system,
     read_actuator_record,
     score_statistics,
@@ -299,7 +299,7 @@ def test_predict_round_trip_from_a_written_model(tmp_path):
 def test_bad_records_are_refused_with_file_and_column(tmp_path, header, rows, match, capsys):
     path = tmp_path / "in.csv"
     write_csv(path, header, rows)
-    with pytest.raises(RecordError, match=match):
+    with pytest.raises(DataError, match=match):
         read_actuator_record(path, require_output=False)
     write_model(tmp_path / "model.toml", TRUE)
     assert main(["predict", str(tmp_path / "model.toml"), "--input", str(path), "--out",

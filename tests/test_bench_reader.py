@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hydrajax.io import BenchFormatError, parse_number, read_bench_curve
+from hydrajax.io import DataError, parse_number, read_bench_curve
 
 GPM = 3.785411784e-3 / 60  # m^3/s
 PSI = 6894.757293168361  # Pa
@@ -54,34 +54,34 @@ def test_parse_number():
 
 
 def test_empty_file(tmp_path):
-    with pytest.raises(BenchFormatError, match=r"empty\.txt: the file is empty"):
+    with pytest.raises(DataError, match=r"empty\.txt: the file is empty"):
         read_bench_curve(write(tmp_path, "", "empty.txt"))
 
 
 def test_no_plot0_columns(tmp_path):
     text = "Current (mA) - Plot 1\tFlow (GPM) - Plot 1\n1m\t2\n"
-    with pytest.raises(BenchFormatError, match=r"no 'Plot 0' data columns.*Plot 1"):
+    with pytest.raises(DataError, match=r"no 'Plot 0' data columns.*Plot 1"):
         read_bench_curve(write(tmp_path, text))
 
 
 def test_header_only(tmp_path):
-    with pytest.raises(BenchFormatError, match="hold no data rows"):
+    with pytest.raises(DataError, match="hold no data rows"):
         read_bench_curve(write(tmp_path, HEADER + "\n\t\t0\t3\t\t\n"))
 
 
 def test_mismatched_units(tmp_path):
     text = "Current (mA) - Plot 0\tPressure (psi) - Plot 0\n1m\t2\n"
-    with pytest.raises(BenchFormatError, match=r"column 'Pressure \(psi\) - Plot 0': unit 'psi' "
+    with pytest.raises(DataError, match=r"column 'Pressure \(psi\) - Plot 0': unit 'psi' "
                                                r"is of dimension .*expected a flow"):
         read_bench_curve(write(tmp_path, text), expect_y="flow")
     bad = "Current (wombats) - Plot 0\tFlow (GPM) - Plot 0\n1m\t2\n"
-    with pytest.raises(BenchFormatError, match="unknown unit 'wombats'"):
+    with pytest.raises(DataError, match="unknown unit 'wombats'"):
         read_bench_curve(write(tmp_path, bad))
 
 
 def test_bad_number_names_line_and_column(tmp_path):
     text = HEADER + "\n1m\t2\t\t\t\t\t\n1m\tabc\t\t\t\t\t\n"
-    with pytest.raises(BenchFormatError, match=r"line 3, column 'Flow \(GPM\) - Plot 0'.*'abc'"):
+    with pytest.raises(DataError, match=r"line 3, column 'Flow \(GPM\) - Plot 0'.*'abc'"):
         read_bench_curve(write(tmp_path, text))
 
 

@@ -105,7 +105,8 @@ def load_actuator_config(path: Path, data_override: Path | None = None):
 
 
 def run_actuator_fit(args) -> int:
-    from ..workflows.actuator import RecordError, read_actuator_record, run_study
+    from ..io import DataError
+    from ..workflows.actuator import read_actuator_record, run_study
     from .._checks import ParameterError
 
     try:
@@ -114,7 +115,7 @@ def run_actuator_fit(args) -> int:
         if len(record) <= settings.fit_samples:
             raise ActuatorConfigError(f"{data}: {len(record)} rows; [windows] fit_samples = "
                                       f"{settings.fit_samples} leaves no test window")
-    except (ActuatorConfigError, RecordError, ParameterError) as e:
+    except (ActuatorConfigError, DataError, ParameterError) as e:
         print(f"hydrajax fit: {e}", file=sys.stderr)
         return 2
     study = run_study(record, settings, progress=lambda m: print(m, file=sys.stderr))
@@ -192,14 +193,15 @@ def read_actuator_model(path: Path):
 
 def run_actuator_predict(args) -> int:
     from .._checks import ParameterError
-    from ..workflows.actuator import RecordError, build_system, read_actuator_record, \
+    from ..io import DataError
+    from ..workflows.actuator import build_system, read_actuator_record, \
         simulate_output
 
     try:
         values, substeps = read_actuator_model(args.model)
         record = read_actuator_record(args.input, require_output=False)
         system = build_system(record.u, record.times, values)
-    except (ActuatorConfigError, RecordError, ParameterError) as e:
+    except (ActuatorConfigError, DataError, ParameterError) as e:
         print(f"hydrajax predict: {e}", file=sys.stderr)
         return 2
     p = simulate_output(system, record.times, substeps)

@@ -104,7 +104,7 @@ def _run_series(args, names):
 
 def _run_bench(args, names):
     from ..units import QuantityError, to_si
-    from ..io import BenchFormatError, read_bench_curve
+    from ..io import read_bench_curve
     from ..workflows.diagnosis.data import DataError
     from ..workflows.diagnosis.static import StaticCurve, diagnose_static
 
@@ -124,7 +124,7 @@ def _run_bench(args, names):
         try:
             c = read_bench_curve(f, expect_x="current",
                                  expect_y="pressure" if kind == "pressure_gain" else "flow")
-        except BenchFormatError as e:
+        except DataError as e:
             raise DataError(str(e)) from None
         read[kind] = c
         curves[kind] = StaticCurve(kind, c.x, c.y, sig[kind],

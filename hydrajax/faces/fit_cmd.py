@@ -143,7 +143,7 @@ def load_fit_config(path: Path, data_override: Path | None = None) -> dict:
 
 
 def run_fit(args) -> int:
-    from ..io import BenchFormatError, read_bench_curve
+    from ..io import DataError as BenchDataError, read_bench_curve
     from .._checks import ParameterError
     from .actuator_cmd import is_actuator_config, run_actuator_fit
 
@@ -157,7 +157,7 @@ def run_fit(args) -> int:
         read = {n: read_bench_curve(c["file"], expect_x="current",
                                     expect_y=CURVE_KINDS[c["kind"]])
                 for n, c in cfg["curves"].items()}
-    except (ConfigError, BenchFormatError, ParameterError) as e:
+    except (ConfigError, BenchDataError, ParameterError) as e:
         print(f"hydrajax fit: {e}", file=sys.stderr)
         return 2
     out = fit_bench(cfg, read, args.out, figures=not args.no_figures)
@@ -357,7 +357,7 @@ def _read_input(path: Path, column: str | None):
 
 
 def run_predict(args) -> int:
-    from ..io import BenchFormatError
+    from ..io import DataError as BenchDataError
     from .._checks import ParameterError
     from .actuator_cmd import is_actuator_model, run_actuator_predict
     from .diagnose_cmd import is_diagnosed_model, run_predict_diagnosed
@@ -373,7 +373,7 @@ def run_predict(args) -> int:
     try:
         valve, supply = read_model_file(args.model)
         header, rows, x = _read_input(args.input, args.column)
-    except (ConfigError, BenchFormatError, ParameterError) as e:
+    except (ConfigError, BenchDataError, ParameterError) as e:
         print(f"hydrajax predict: {e}", file=sys.stderr)
         return 2
     from ..workflows.fitting import ValveTestModel

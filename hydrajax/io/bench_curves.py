@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..units import registry
+from .errors import DataError
 
 PREFIXES = {"p": 1e-12, "n": 1e-9, "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "m": 1e-3, "k": 1e3,
             "M": 1e6, "G": 1e9}
@@ -47,10 +48,6 @@ SI_UNITS = {
 #: Expected dimensionality per quantity name (for ``expect_x``/``expect_y``).
 QUANTITIES = {"current": "[current]", "flow": "[length] ** 3 / [time]",
               "pressure": "[mass] / [length] / [time] ** 2", "length": "[length]"}
-
-
-class BenchFormatError(ValueError):
-    """A bench file could not be read; the message names the file, row/column and problem."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,12 +115,12 @@ def _unit_factor(path, column, header_unit, override, expect):
     try:
         q = ureg.Quantity(1.0, spelled)
     except Exception:
-        raise BenchFormatError(f"{where}: unknown unit {header_unit!r}") from None
+        raise DataError(f"{where}: unknown unit {header_unit!r}") from None
     dim = str(q.dimensionality) if not q.dimensionless else "dimensionless"
     if expect is not None:
         want = QUANTITIES.get(expect, expect)
         if dim != want:
-            raise BenchFormatError(f"{where}: unit {header_unit!r} is of dimension {dim}; "
+            raise DataError(f"{where}: unit {header_unit!r} is of dimension {dim}; "
                                    f"expected a {expect} ({want})")
     si = SI_UNITS.get(dim)
     if si is None:
@@ -145,18 +142,18 @@ def read_bench_curve(path, *, x_unit: str | None = None, y_unit: str | None = No
             unit of another dimension is an error.
 
     Raises:
-        BenchFormatError: empty file, no Plot 0 columns, unknown or mismatched
+        DataError: empty file, no Plot 0 columns, unknown or mismatched
             units, unreadable numbers, no data rows.
     """
     path = Path(path)
     try:
         raw = path.read_bytes()
     except OSError as e:
-        raise BenchFormatError(f"{path}: cannot read the file ({e.strerror})") from None
+        raise DataError(f"{path}: cannot read the file ({e.strerror})") from None
     text = raw.decode("utf-8", errors="replace")
     lines = text.splitlines()
     if not lines or not any(line.strip() for line in lines):
-        raise BenchFormatError(f"{path}: the file is empty; expected a header row such as "
+        raise DataError(f"{path}: the file is empty; expected a header row such as "
                                "'Current (mA) - Plot 0<TAB>Flow (GPM) - Plot 0' and data rows")
     header = lines[0].rstrip("\r\n").split("\t")
     plot0 = []
@@ -166,7 +163,7 @@ def read_bench_curve(path, *, x_unit: str | None = None, y_unit: str | None = No
             plot0.append((i, name.strip(), m.group("label"), m.group("unit")))
     if len(plot0) < 2:
         found = [h for h in header if h.strip()]
-        raise BenchFormatError(f"{path}: no 'Plot 0' data columns (need an X and a Y column "
+        raise DataError(f"{path}: no 'Plot 0' data columns (need an X and a Y column "
                                f"named like 'Current (mA) - Plot 0'); header has {found}")
     (ix, nx, lx, ux), (iy, ny, ly, uy) = plot0[:2]
     fx, sx = _unit_factor(path, nx, ux, x_unit, expect_x)
@@ -184,12 +181,12 @@ def read_bench_curve(path, *, x_unit: str | None = None, y_unit: str | None = No
             try:
                 parse_number(cell)
             except ValueError as e:
-                raise BenchFormatError(f"{path}, line {lineno}, column {col!r}: {e}") from None
+                raise DataError(f"{path}, line {lineno}, column {col!r}: {e}") from None
         xs.append(parse_number(cx))
         ys.append(parse_number(cy))
         rows.append(lineno)
     if not xs:
-        raise BenchFormatError(f"{path}: the 'Plot 0' columns {nx!r}, {ny!r} hold no data rows")
+        raise DataError(f"{path}: the 'Plot 0' columns {nx!r}, {ny!r} hold no data rows")
     return BenchCurve(str(path), lx, ly, ux, uy, sx, sy, np.asarray(xs) * fx,
                       np.asarray(ys) * fy, np.asarray(rows), skipped,
                       hashlib.sha256(raw).hexdigest())

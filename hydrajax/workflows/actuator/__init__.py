@@ -12,7 +12,6 @@ See ``docs/fitting.md``.
 
 from .data import (
     ActuatorRecord as ActuatorRecord,
-    RecordError as RecordError,
     read_actuator_record as read_actuator_record,
 )
 from .model import (

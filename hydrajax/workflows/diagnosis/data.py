@@ -12,16 +12,13 @@ from pathlib import Path
 import numpy as np
 
 from ...io.cells import finite_number
+from ...io.errors import DataError
 from .rig import DEFAULT_FIT, Rig
 from .records import TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
 #: Fewer rows than this cannot support a baseline calibration plus candidates.
 MIN_SAMPLES = 50
-
-
-class DataError(ValueError):
-    """Unusable input; the message names the file, the column/key and the problem."""
 
 
 def read_time_series(path, *, supply_pressure=None) -> TimeSeries:
