@@ -18,20 +18,19 @@ systems' leaves made arrays.
 """
 
 import argparse
-import json
 import math
 import os
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jax
+import jax.numpy as jnp
+import numpy as np
 
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import hydrajax as hj
+from hydrajax.io.json_files import write_json
 
-import ch3  # noqa: E402
+import ch3
+import jaxruns as jr
 
 _COMPILES = [0]
 
@@ -48,14 +47,8 @@ def compiles():
     return _COMPILES[0]
 
 
-def as_arrays(system):
-    return jax.tree.map(lambda x: jnp.asarray(x) if isinstance(x, float) else x, system)
-
-
 def chunked(systems, ts, order, size):
-    """(stacked chunk, ts chunk, n real lanes) in ``order``, last chunk padded."""
-    import hydrajax as hj
-
+    """(stacked chunk, ts chunk, lane indices, n real lanes) in ``order``, last chunk padded."""
     out = []
     for k in range(math.ceil(len(order) / size)):
         idx = order[k * size:(k + 1) * size]
@@ -65,14 +58,12 @@ def chunked(systems, ts, order, size):
     return out
 
 
-def run_chunks(compiled, chunks, st):
-    import jaxruns as jr
-
+def run_chunks(compiled, chunks, st, grid):
     t0 = time.perf_counter()
     executed = 0
     steps = {}
     for stack, ts, idx, real in chunks:
-        _, s, status = jr.block(compiled(stack, ts, st))
+        _, s, status = jr.block(compiled(stack, ts, st, grid))
         s = np.asarray(s)
         executed += len(idx) * int(s.max())
         for i, n in zip(idx[:real], s[:real]):
@@ -85,19 +76,18 @@ def main():
     ap.add_argument("--out", default="batchsize.json")
     ap.add_argument("--smoke", action="store_true")
     args = ap.parse_args()
-    import jaxruns as jr
-
     if args.smoke:
-        ch3.PERIODS, ch3.METRIC_PERIODS = 3, 1
+        grid = ch3.Grid(periods=3, metric_periods=1)
         sc = ch3.scenarios(4, ch3.TABLE_3_1[:1])
         sizes, rounds, loop_stride = (1, 4), 1, 2
     else:
+        grid = ch3.GRID
         sc = ch3.scenarios(48)
         sizes, rounds, loop_stride = (1, 8, 64, 480), 2, 4
     n = len(sc["mass"])
     st = jr.settings()
     full, simple = ch3.systems(sc)
-    ts = ch3.save_grid(sc["frequency"])
+    ts = ch3.save_grid(sc["frequency"], grid)
     sorted_order = np.argsort(sc["ratio"], kind="stable")
     grid_order = np.arange(n)
     configs = [(s, "sorted") for s in sizes] + [(s, "unsorted") for s in sizes if s >= 64]
@@ -108,21 +98,21 @@ def main():
         for size, kind in configs:
             chunks = chunked(systems, ts, sorted_order if kind == "sorted" else grid_order, size)
             t0 = time.perf_counter()
-            compiled = jr.batch.lower(chunks[0][0], chunks[0][1], st).compile()
+            compiled = jr.batch.lower(chunks[0][0], chunks[0][1], st, grid).compile()
             prepared[(size, kind)] = (compiled, chunks, time.perf_counter() - t0)
-        arrays = [as_arrays(s) for s in systems]
+        arrays = [jr.as_arrays(s) for s in systems]
         loop_idx = np.arange(0, n, loop_stride)
-        jr.block(jr.single(arrays[0], jnp.asarray(ts[0]), st))
+        jr.block(jr.single(arrays[0], jnp.asarray(ts[0]), st, grid))
         best, loop_best = {}, None
         for _ in range(rounds):
             for key, (compiled, chunks, _) in prepared.items():
-                dt, executed, steps = run_chunks(compiled, chunks, st)
+                dt, executed, steps = run_chunks(compiled, chunks, st, grid)
                 if dt < best.get(key, (math.inf,))[0]:
                     best[key] = (dt, executed, steps)
             t0 = time.perf_counter()
             loop_steps = 0
             for i in loop_idx:
-                r = jr.block(jr.single(arrays[i], jnp.asarray(ts[i]), st))
+                r = jr.block(jr.single(arrays[i], jnp.asarray(ts[i]), st, grid))
                 loop_steps += int(r[1])
             dt = time.perf_counter() - t0
             loop_best = dt if loop_best is None else min(loop_best, dt)
@@ -158,16 +148,16 @@ def main():
     k = min(3, n)
     c0 = compiles()
     for s in full[:k]:
-        jr.block(jr.single(s, jnp.asarray(ts[0]), st))
+        jr.block(jr.single(s, jnp.asarray(ts[0]), st, grid))
     c_float = compiles() - c0
     c0 = compiles()
     for s in full[:k]:
-        jr.block(jr.single(as_arrays(s), jnp.asarray(ts[0]), st))
+        jr.block(jr.single(jr.as_arrays(s), jnp.asarray(ts[0]), st, grid))
     c_array = compiles() - c0
     out["loop_compiles"] = {"scenarios": k, "python_float_leaves": c_float, "array_leaves": c_array}
     print(f"\n  compilations over {k} loop calls: Python-float leaves {c_float}, array leaves {c_array}")
     out["loadavg_end"] = os.getloadavg()
-    Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+    write_json(args.out, out)
 
 
 if __name__ == "__main__":

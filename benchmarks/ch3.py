@@ -2,18 +2,21 @@
 
 Scenarios: 5 parameter sets (Table 3.1) × 2 valves (ε = ±0.1 L) × n frequency
 ratios f/f_h, each simulated with the full model (ValveCylinderSystem) and the
-simplified one (IncompressibleSystem + PiecewiseLinearValve, eq. 3.3) over
-``PERIODS`` input periods from rest, saved at ``PER_PERIOD`` points per period;
-e_∞ of Q_L over the last ``METRIC_PERIODS`` periods. Chamber volumes are constant
-(eq. 3.5) and the stroke long (see ``STROKE``).
+simplified one (IncompressibleSystem + PiecewiseLinearValve, eq. 3.3) over the
+time grid of a :class:`Grid` (input periods from rest, saved points per period,
+e_∞ of Q_L over the last few periods; ``GRID`` is the suite's). Chamber volumes
+are constant (eq. 3.5) and the stroke long (see ``STROKE``).
 
 Also here: the same right-hand sides written in plain numpy (what a user would
 write for ``scipy.integrate.solve_ivp``), in the kernel's scaled state units.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+import hydrajax as hj
 
 L, ALPHA, PS, PR = 10e-3, 10e-6, 1.6e7, 3.7e5
 BETA, AREA, VT, RIP, MASS = 6.1e8, 5.8e-4, 40e-6, 1.8e-11, 20.0
@@ -25,7 +28,6 @@ BETA, AREA, VT, RIP, MASS = 6.1e8, 5.8e-4, 40e-6, 1.8e-11, 20.0
 STROKE = 4.0
 AMPLITUDE = 1.5 * L
 RTOL, ATOL = 1e-8, 1e-10
-PERIODS, PER_PERIOD, METRIC_PERIODS = 10, 200, 2
 MAX_STEPS = 200_000
 VELOCITY_SCALE_RATE = 10.0  # as hydrajax.systems.valve_cylinder
 
@@ -60,29 +62,50 @@ def subset(sc, idx):
     return {k: v[idx] for k, v in sc.items()}
 
 
-def time_grid(frequency):
-    """(n_scenarios, PERIODS·PER_PERIOD + 1) grid times [s], t = 0 to the end."""
+@dataclass(frozen=True)
+class Grid:
+    """The time grid of a Chapter 3 run.
+
+    Attributes:
+        periods: input periods simulated from rest (t = 0 to ``periods``/f).
+        per_period: saved points per input period.
+        metric_periods: the last periods, over which e_∞ (and any metric) is taken.
+        save_window_only: the hydrajax runs save only that metric window (True) or
+            the whole grid (False, dense saving).
+    """
+
+    periods: int = 10
+    per_period: int = 200
+    metric_periods: int = 2
+    save_window_only: bool = True
+
+    @property
+    def window_points(self) -> int:
+        """Saved points in the metric window (both ends included)."""
+        return self.metric_periods * self.per_period + 1
+
+
+#: The suite's grid: 10 periods, 200 points per period, e_∞ over the last 2.
+GRID = Grid()
+
+
+def time_grid(frequency, grid):
+    """(n_scenarios, periods·per_period + 1) times [s] of ``grid``, t = 0 to the end,
+    for input frequencies ``frequency`` [Hz]."""
     frequency = np.atleast_1d(frequency)
-    u = np.linspace(0.0, PERIODS, PERIODS * PER_PERIOD + 1)
+    u = np.linspace(0.0, grid.periods, grid.periods * grid.per_period + 1)
     return u[None, :] / frequency[:, None]
 
 
-#: Save only the metric window (the last METRIC_PERIODS periods) in the hydrajax
-#: runs; False saves the whole grid (dense saving, as before).
-SAVE_WINDOW_ONLY = True
-
-
-def save_grid(frequency):
+def save_grid(frequency, grid):
     """Save times [s] of the hydrajax runs: the metric window of ``time_grid``
-    (the same numbers), or the whole grid when ``SAVE_WINDOW_ONLY`` is False."""
-    ts = time_grid(frequency)
-    return ts[:, -(METRIC_PERIODS * PER_PERIOD + 1):] if SAVE_WINDOW_ONLY else ts
+    (the same numbers), or the whole grid unless ``grid.save_window_only``."""
+    ts = time_grid(frequency, grid)
+    return ts[:, -grid.window_points:] if grid.save_window_only else ts
 
 
 def systems(sc):
     """(full, simplified) lists of hydrajax systems for the scenario rows."""
-    import hydrajax as hj
-
     full, simple = [], []
     for m, beta, area, vt, lap, f in zip(sc["mass"], sc["beta"], sc["area"], sc["vt"],
                                          sc["lap"], sc["frequency"]):
@@ -98,10 +121,11 @@ def systems(sc):
     return full, simple
 
 
-def e_inf(q_full, q_simple):
-    """max |Q_non − Q_sim| / max |Q_sim| over the last METRIC_PERIODS periods."""
+def e_inf(q_full, q_simple, grid):
+    """max |Q_non − Q_sim| / max |Q_sim| over the metric window of ``grid`` (the last
+    ``grid.window_points`` points of each row)."""
     q_full, q_simple = np.atleast_2d(q_full), np.atleast_2d(q_simple)
-    last = slice(-(METRIC_PERIODS * PER_PERIOD + 1), None)
+    last = slice(-grid.window_points, None)
     d = np.abs(q_full[:, last] - q_simple[:, last]).max(axis=1)
     return d / np.abs(q_simple[:, last]).max(axis=1)
 
@@ -150,7 +174,7 @@ def _sqrt_signed(dp):
 
 def simple_load_pressure(xv, v, area, lap):
     """P_L of the incompressible model (eq. 3.3 flow balance) by Brent's method."""
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # scipy: optional (the bench extra)
 
     dp = PS - PR
     u1 = min(max(xv + lap, 0.0), L)

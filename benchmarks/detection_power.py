@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hydrajax.io.json_files import dumps, write_json
 from hydrajax.workflows.diagnosis import Rig, diagnose_time_series
 from hydrajax.workflows.diagnosis.effects import SYSTEM_EFFECTS
 from hydrajax.workflows.diagnosis.generator import generate_seeds
@@ -130,12 +131,12 @@ def main(argv=None):
                 continue
             row = run_case(name, frac, range(args.seeds), candidates, exc,
                            log=lambda s: print(s, flush=True))
-            print(json.dumps({k: v for k, v in row.items()
-                              if k not in ("answers", "alternatives", "effects", "gap_before",
-                                           "gap_after", "fitted", "seeds", "candidates")}),
+            print(dumps({k: v for k, v in row.items()
+                         if k not in ("answers", "alternatives", "effects", "gap_before",
+                                      "gap_after", "fitted", "seeds", "candidates")}, indent=None),
                   flush=True)
             rows.append(row)
-            path.write_text(json.dumps(rows, indent=2))
+            write_json(path, rows, indent=2)
             _figure(rows, args.out / "detection_power.png")
 
 
@@ -146,6 +147,7 @@ def weakest_found(rows, name, share=0.9):
 
 
 def _figure(rows, path):
+    # matplotlib only where a figure is drawn (not for --help)
     import matplotlib
 
     matplotlib.use("Agg")

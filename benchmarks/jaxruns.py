@@ -1,4 +1,8 @@
-"""hydrajax side of the benchmarks: compiled batch and single-scenario runners."""
+"""hydrajax side of the benchmarks: compiled batch and single-scenario runners.
+
+Each runner takes the :class:`ch3.Grid` of its save times (a static argument: one
+compilation per grid) and returns Q_L over that grid's metric window.
+"""
 
 import equinox as eqx
 import jax
@@ -9,41 +13,39 @@ from hydrajax.kernel import SolverSettings, simulate, simulate_batch
 
 import ch3
 
+#: Tsit5 is FSAL: six new right-hand-side evaluations per step (accepted or not).
+RHS_PER_STEP = 6
+
 
 def settings(solver="tsit5", rtol=ch3.RTOL, atol=ch3.ATOL):
     return SolverSettings(solver, rtol, atol, ch3.MAX_STEPS)
 
 
-def _last(q):
-    return q[..., -(ch3.METRIC_PERIODS * ch3.PER_PERIOD + 1):]
-
-
 @eqx.filter_jit
-def batch(stacked, ts, solver_settings):
+def batch(stacked, ts, solver_settings, grid):
     """Vmapped solve of stacked systems: (Q_L over the metric window, steps, status)."""
     r = simulate_batch(stacked, ts, solver_settings, batched_ts=True)
-    return _last(r.outputs["Q_L"]), r.num_steps, r.status
+    return r.outputs["Q_L"][..., -grid.window_points:], r.num_steps, r.status
 
 
 @eqx.filter_jit
-def single(system, ts, solver_settings):
+def single(system, ts, solver_settings, grid):
     """One scenario (the same kernel call, no vmap)."""
     r = simulate(system, ts, solver_settings)
-    return _last(r.outputs["Q_L"]), r.num_steps, r.status
+    return r.outputs["Q_L"][..., -grid.window_points:], r.num_steps, r.status
 
 
-@eqx.filter_jit
-def pair_metrics(full_stack, simple_stack, ts, solver_settings):
-    """Both models and e_∞ inside one compiled call: only metrics leave it."""
-    qf, nf, sf = batch(full_stack, ts, solver_settings)
-    qs, ns, ss = batch(simple_stack, ts, solver_settings)
-    e = jnp.max(jnp.abs(qf - qs), axis=-1) / jnp.max(jnp.abs(qs), axis=-1)
-    return e, nf, ns, sf, ss
-
-
-def stacked(sc):
+def stacked(sc, grid):
+    """(stacked full systems, stacked simplified systems, save times [s]) of the rows ``sc``."""
     full, simple = ch3.systems(sc)
-    return hj.stack(full), hj.stack(simple), jnp.asarray(ch3.save_grid(sc["frequency"]))
+    return hj.stack(full), hj.stack(simple), jnp.asarray(ch3.save_grid(sc["frequency"], grid))
+
+
+def as_arrays(system):
+    """``system`` with its Python-float leaves made arrays: Python floats are static
+    to ``eqx.filter_jit`` (one compilation per value), arrays are traced (one
+    compilation for every scenario of the same structure)."""
+    return jax.tree.map(lambda x: jnp.asarray(x) if isinstance(x, float) else x, system)
 
 
 def block(x):

@@ -10,7 +10,6 @@ full and the simplified model, against p_t = 0 (the thesis model).
 """
 
 import argparse
-import json
 import time
 
 import jax
@@ -18,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import hydrajax as hj
+from hydrajax.io.json_files import write_json
 from hydrajax.kernel import SolverSettings, simulate_batch
 
 L, ALPHA, PS, PR = 10e-3, 10e-6, 1.6e7, 3.7e5
@@ -89,8 +89,7 @@ def main():
                                      e_inf=float(err[i]), e_inf_rel_change=rel,
                                      status=int(status[i])))
         out.setdefault("batch_wall_s", {})[f"{solver}_pt{pt:g}"] = wall
-    with open(args.out, "w") as fh:
-        json.dump(out, fh, indent=1)
+    write_json(args.out, out)
     print(f"wrote {args.out}")
 
 

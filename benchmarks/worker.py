@@ -1,37 +1,61 @@
 """Subprocess jobs of the benchmark suite (fresh process: own peak RSS, own XLA_FLAGS).
 
-    python benchmarks/worker.py scaling N CHUNK SMOKE
-    python benchmarks/worker.py shard DEVICES BATCH SMOKE
+    python benchmarks/worker.py scaling N CHUNK [--periods P --per-period K --metric-periods M]
+    python benchmarks/worker.py shard DEVICES BATCH [--periods P --per-period K --metric-periods M]
 
 Prints one JSON line. The scaling job runs N scenarios of the full Chapter 3 model
 in chunks of CHUNK (one compile), keeping only per-scenario metrics (max |Q_L| over
-the last period, steps, status): memory is bounded by the chunk, not by N.
+the metric window, steps, status): memory is bounded by the chunk, not by N. The
+shard job runs BATCH scenarios split over DEVICES devices with ``shard_map``. Both
+simulate the grid given by the options (``SCALING_GRID`` by default) and save only
+its metric window. The suite starts them with :func:`call`.
 """
 
+import argparse
 import json
 import math
+import os
 import resource
+import subprocess
 import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 
-import equinox as eqx  # noqa: E402
-import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
+import hydrajax as hj
+from hydrajax.io.json_files import dumps
+from hydrajax.kernel import simulate
 
-import ch3  # noqa: E402
+import ch3
+import jaxruns as jr
 
-#: Simulated input periods per scaling scenario, and its f/f_h range: short
-#: runs so that 1e5 scenarios fit in minutes on 2 cores (the per-scenario cost
-#: of the 10-period grid is in the ch3 section).
-SCALING_PERIODS = 1
+#: The grid of a scaling scenario, and its f/f_h range: one input period (all of it
+#: the metric window), so that 1e5 scenarios fit in minutes on 2 cores (the
+#: per-scenario cost of the 10-period grid is in the ch3 section).
+SCALING_GRID = ch3.Grid(periods=1, metric_periods=1)
 SCALING_RATIOS = (0.2, 1.0)
 
 
-def scenario_rows(n, smoke):
+def call(job, a, b, grid, env_extra=None, timeout=3000):
+    """Run ``worker.py job a b`` on ``grid`` in a fresh process (environment plus
+    ``env_extra``); its JSON result, or ``{"error": the end of its stderr}``."""
+    env = dict(os.environ)
+    env.update(env_extra or {})
+    cmd = [sys.executable, str(Path(__file__).resolve()), job, str(a), str(b),
+           "--periods", str(grid.periods), "--per-period", str(grid.per_period),
+           "--metric-periods", str(grid.metric_periods)]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    if p.returncode != 0:
+        return {"error": p.stderr[-2000:]}
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def scenario_rows(n):
     """n scenarios: Table 3.1 sets × valves cycled, f/f_h log-uniform, bucketed by ratio."""
     rng = np.random.default_rng(0)
     ratios = np.sort(np.exp(rng.uniform(*np.log(SCALING_RATIOS), n)))
@@ -43,16 +67,15 @@ def scenario_rows(n, smoke):
     return sc
 
 
-def metric_fn(settings):
-    """Compiled (template, params) -> (max |Q_L| over the last period, steps, status).
+def metric_fn(settings, grid):
+    """Compiled (template, params) -> (max |Q_L| over the metric window, steps, status).
 
     The varying parameters are written into a stacked template inside the
     compiled function: building and checking one system object per scenario
     (~10 ms) would cost more than solving it."""
-    from hydrajax.kernel import simulate
-
-    # save only the last period (the metric window; all of it for 1 period)
-    u = np.linspace(0.0, ch3.PERIODS, ch3.PERIODS * ch3.PER_PERIOD + 1)[-(ch3.PER_PERIOD + 1):]
+    window = grid.window_points
+    # save only the metric window, in periods (the times at f = 1 Hz)
+    u = ch3.time_grid(1.0, grid)[0, -window:]
 
     @eqx.filter_jit
     def run(template, p):
@@ -68,7 +91,7 @@ def metric_fn(settings):
 
         def one(s, t):
             r = simulate(s, t, settings)
-            q = r.outputs["Q_L"][-(ch3.PER_PERIOD + 1):]
+            q = r.outputs["Q_L"][-window:]
             return jnp.max(jnp.abs(q)), r.num_steps, r.status
 
         return eqx.filter_vmap(one)(stacked, ts)
@@ -81,8 +104,6 @@ PARAMS = ("mass", "beta", "area", "vt", "lap", "frequency")
 
 def template(sc, n):
     """A stacked batch of n full systems (the structure the compiled call fills)."""
-    import hydrajax as hj
-
     full, _ = ch3.systems(ch3.subset(sc, np.zeros(1, int)))
     return hj.stack(full * n)
 
@@ -95,15 +116,12 @@ def peak_rss_gb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e9
 
 
-def scaling(n, chunk, smoke):
-    import jaxruns as jr
-
-    ch3.PERIODS = SCALING_PERIODS
-    sc = scenario_rows(n, smoke)
+def scaling(n, chunk, grid):
+    sc = scenario_rows(n)
     chunk = min(chunk, n)
     n_chunks = math.ceil(n / chunk)
     st = jr.settings()
-    fn = metric_fn(st)
+    fn = metric_fn(st, grid)
     tpl = template(sc, chunk)
     t0 = time.perf_counter()
     compiled = fn.lower(tpl, params(sc, np.arange(chunk))).compile()
@@ -128,26 +146,21 @@ def scaling(n, chunk, smoke):
     executed = sum(m * chunk for m in chunk_max)
     return {"compile_s": compile_s, "run_s": run_s, "build_s": t_build, "chunk": chunk,
             "n_chunks": n_chunks, "scenarios_per_s": n / run_s,
-            "rhs_per_s": float(steps.sum()) * 6 / run_s,
+            "rhs_per_s": float(steps.sum()) * jr.RHS_PER_STEP / run_s,
             "steps_mean": float(steps.mean()), "steps_max": int(steps.max()),
             "chunk_steps_max_mean": float(np.mean(chunk_max)),
             "lockstep_waste": executed / float(steps.sum()),
             "n_success": int((status == 0).sum()), "peak_rss_gb": peak_rss_gb(),
-            "periods": SCALING_PERIODS, "ratio_range": SCALING_RATIOS}
+            "periods": grid.periods, "ratio_range": SCALING_RATIOS}
 
 
-def shard(devices, batch, smoke):
-    from jax.sharding import Mesh, PartitionSpec
-
-    import jaxruns as jr
-
-    ch3.PERIODS = SCALING_PERIODS
+def shard(devices, batch, grid):
     assert len(jax.devices()) >= devices, jax.devices()
-    sc = scenario_rows(batch, smoke)
+    sc = scenario_rows(batch)
     tpl = template(sc, batch)
     p = params(sc, np.arange(batch))
     st = jr.settings()
-    fn = metric_fn(st)
+    fn = metric_fn(st, grid)
     mesh = Mesh(np.asarray(jax.devices()[:devices]), ("scn",))
     spec = PartitionSpec("scn")
     arrays, static = eqx.partition(tpl, eqx.is_array)
@@ -168,7 +181,22 @@ def shard(devices, batch, smoke):
             "peak_rss_gb": peak_rss_gb()}
 
 
+JOBS = {"scaling": scaling, "shard": shard}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("job", choices=sorted(JOBS))
+    ap.add_argument("a", type=int, help="scaling: scenarios; shard: devices")
+    ap.add_argument("b", type=int, help="scaling: lanes per chunk; shard: scenarios")
+    ap.add_argument("--periods", type=int, default=SCALING_GRID.periods)
+    ap.add_argument("--per-period", type=int, default=SCALING_GRID.per_period)
+    ap.add_argument("--metric-periods", type=int, default=SCALING_GRID.metric_periods)
+    args = ap.parse_args()
+    grid = ch3.Grid(periods=args.periods, per_period=args.per_period,
+                    metric_periods=args.metric_periods)
+    print(dumps(JOBS[args.job](args.a, args.b, grid), indent=None))
+
+
 if __name__ == "__main__":
-    job, a, b, smoke = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), bool(int(sys.argv[4]))
-    res = scaling(a, b, smoke) if job == "scaling" else shard(a, b, smoke)
-    print(json.dumps(res))
+    main()

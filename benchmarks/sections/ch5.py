@@ -1,35 +1,38 @@
-"""Chapter 5 β sweep (singular-perturbation controller, sine and spline
+"""Section ``ch5``: the Chapter 5 β sweep (singular-perturbation controller, sine and spline
 references; ``hydrajax.workflows.bulk_modulus_robustness``) against scipy ``solve_ivp`` in a loop.
 
 The scipy baseline integrates the same closed-loop right-hand side (the
 system's ``vector_field``, jitted once and called with numpy arrays, in the
 kernel's scaled states) at the same rtol/atol, on a subset of the stable β
 values; the tracking metric max |x_p − x_d| over the same save times must agree
-to 1 % relative.
+to 1 % relative. Not in ``--smoke``.
 """
 
 import time
 
+import equinox as eqx
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+import hydrajax.workflows.bulk_modulus_robustness as robustness
+from hydrajax.workflows.bulk_modulus_robustness import tracking
 
-def run(ctx):
-    try:
-        import equinox as eqx
-        import jax
-        import jax.numpy as jnp
+from suite import section
 
-        import hydrajax.workflows.bulk_modulus_robustness as robustness
+#: β values of the sweep, and those also integrated by scipy (stable ones, spread out)
+N_BETA, N_SCIPY = 200, 3
 
-        from hydrajax.workflows.bulk_modulus_robustness import tracking
-    except ImportError as err:  # the Chapter 5 workflow is optional for the suite
-        return {"ch5": {"skipped": f"hydrajax.workflows.bulk_modulus_robustness unavailable: {err}"},
-                "ch5_speedup_vs_scipy": float("nan")}
-    from scipy.integrate import solve_ivp
 
-    n_beta = 8 if ctx.smoke else 200
-    n_scipy = 1 if ctx.smoke else 3
-    ratios = np.geomspace(0.05, 10.0, n_beta)
+@section("ch5")
+def run(ctx, out):
+    if ctx.smoke:
+        out["ch5"] = {"skipped": "not in --smoke"}
+        out["ch5_speedup_vs_scipy"] = None
+        return
+    from scipy.integrate import solve_ivp  # scipy: optional (the bench extra)
+
+    ratios = np.geomspace(0.05, 10.0, N_BETA)
     st = robustness.SETTINGS
     rows = {}
     total_batch = 0.0
@@ -37,8 +40,6 @@ def run(ctx):
     for traj in ("sine", "spline"):
         ref, period = robustness.reference(traj)
         n_periods, spp, _ = robustness.GRIDS[traj]
-        if ctx.smoke:
-            n_periods = 2
         system = robustness.system(ref, controller=robustness.controller_for("singular_perturbation", ref))
         run_one = tracking.make_runner(system, ref, period, n_periods, spp, st, robustness.SPOOL_STROKE)
         betas = jnp.asarray(ratios * robustness.NOMINAL_BULK_MODULUS)
@@ -47,17 +48,17 @@ def run(ctx):
         compiled = vm.lower(betas).compile()
         compile_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        out = jax.block_until_ready(compiled(betas))
+        res = jax.block_until_ready(compiled(betas))
         run_s = time.perf_counter() - t0
         total_batch += run_s
         # the scipy check below takes max |e| over the whole run: compare it with
         # the batch's whole-run figure (``max_error`` is over the metric window)
-        max_err = np.asarray(out["max_error_run"] if "max_error_run" in out else out["max_error"])
-        status = np.asarray(out["status"])
-        steps = np.asarray(out["num_steps"])
-        verdict = np.asarray(out["verdict"])
+        max_err = np.asarray(res["max_error_run"])
+        status = np.asarray(res["status"])
+        steps = np.asarray(res["num_steps"])
+        verdict = np.asarray(res["verdict"])
         ok = np.where((status == 0) & (verdict == int(tracking.Verdict.STABLE)))[0]
-        pick = ok[np.linspace(0, len(ok) - 1, n_scipy).round().astype(int)] if len(ok) else []
+        pick = ok[np.linspace(0, len(ok) - 1, N_SCIPY).round().astype(int)] if len(ok) else []
         ts = np.asarray(tracking.time_grid(period, n_periods, spp))
         sc_rows = []
         for i in pick:
@@ -81,12 +82,12 @@ def run(ctx):
                             "max_error_batch": float(max_err[i]),
                             "rel_dev": abs(err / float(max_err[i]) - 1)})
             total_scipy_per.append(dt)
-        rows[traj] = {"n_beta": n_beta, "compile_s": compile_s, "run_s": run_s,
-                      "per_scenario_s": run_s / n_beta, "steps_mean": float(steps.mean()),
+        rows[traj] = {"n_beta": N_BETA, "compile_s": compile_s, "run_s": run_s,
+                      "per_scenario_s": run_s / N_BETA, "steps_mean": float(steps.mean()),
                       "steps_max": int(steps.max()), "n_success": int((status == 0).sum()),
                       "n_stable": int(len(ok)), "scipy": sc_rows,
                       "periods": n_periods, "samples_per_period": spp}
-    per_batch = total_batch / (2 * n_beta)
+    per_batch = total_batch / (2 * N_BETA)
     per_scipy = float(np.mean(total_scipy_per)) if total_scipy_per else float("nan")
     print("\n== Chapter 5 β sweep (SP controller), batch vs scipy RK45 on the jitted RHS")
     for traj, r in rows.items():
@@ -95,8 +96,8 @@ def run(ctx):
               f"steps mean {r['steps_mean']:.0f} max {r['steps_max']}, scipy "
               f"{np.mean([x['run_s'] for x in r['scipy']]) if r['scipy'] else float('nan'):.2f} s/scn, "
               f"max rel dev {max(devs) if devs else float('nan'):.2e}")
-    return {"ch5": {"rows": rows, "batch_per_scenario_s": per_batch,
-                    "scipy_per_scenario_s": per_scipy,
-                    "note": "scipy on stable β only (subset); speedup = per-scenario time ratio; "
-                            "the batch figure includes unstable β, which the kernel stops early"},
-            "ch5_speedup_vs_scipy": per_scipy / per_batch}
+    out["ch5"] = {"rows": rows, "batch_per_scenario_s": per_batch,
+                  "scipy_per_scenario_s": per_scipy,
+                  "note": "scipy on stable β only (subset); speedup = per-scenario time ratio; "
+                          "the batch figure includes unstable β, which the kernel stops early"}
+    out["ch5_speedup_vs_scipy"] = per_scipy / per_batch

@@ -1,4 +1,4 @@
-"""Leakage multi-start fit: one vmapped ``fit_many`` call against a Python loop of ``fit``.
+"""Section ``fit``: leakage multi-start fit, one vmapped ``fit_many`` call against a Python loop of ``fit``.
 
 The Chapter 4 symmetric leakage model (K, x_0, k) on synthetic blocked-port
 curves (4 supply pressures × 101 inputs, 0.5 % noise), 256 starts log-uniform
@@ -14,15 +14,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hydrajax.workflows.fitting import FitSettings, best_fit, fit, fit_many
+from hydrajax.workflows.fitting import leakage as lk
+
+from suite import section
+
 #: starts, and starts timed in the single-fit loop (full run / smoke)
 N_STARTS, N_LOOP = 256, 64
 N_STARTS_SMOKE, N_LOOP_SMOKE = 8, 4
 
 
+@section("fit")
 def run(ctx, out):
-    from hydrajax.workflows.fitting import FitSettings, best_fit, fit, fit_many
-    from hydrajax.workflows.fitting import leakage as lk
-
     n, n_loop = (N_STARTS_SMOKE, N_LOOP_SMOKE) if ctx.smoke else (N_STARTS, N_LOOP)
     truth = np.array(lk.THESIS_PARAMETERS)
     x = jnp.linspace(-2e-3, 2e-3, 101)

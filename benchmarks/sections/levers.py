@@ -1,4 +1,4 @@
-"""Levers measured by the suite that are not (yet) in the library.
+"""Section ``levers``: speed-ups measured by the suite that are not in the library.
 
 ``ClosedFormIncompressible``: the incompressible Chapter 3 model with the load
 pressure from closed forms instead of the library's safeguarded Newton/bisection
@@ -14,18 +14,27 @@ at every stage of every step):
 
 each clipped to [−ΔP, ΔP] (the library's saturation where no root exists). The
 branches are computed together and selected with ``where`` (no data-dependent
-loop). Checked against the library's root in ``check()``.
+loop). Checked against the library's root by ``max_rel_dev``.
+
+The section runs the ch3 section's simplified batch again with the closed-form
+load pressure and compares run time and e_∞ with the library's model.
 """
 
+from time import perf_counter as now
 from typing import ClassVar
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from hydrajax.components.saturation import saturation
 from hydrajax.systems.base import AbstractSystem
 from hydrajax.systems.incompressible import IncompressibleSystem
+
+import ch3
+import jaxruns as jr
+from suite import section
 
 NEWTON_STEPS = 6
 
@@ -90,10 +99,6 @@ class ClosedFormIncompressible(AbstractSystem):
         return self.base.pressure_out_of_range(y, margin)
 
 
-def wrap(stacked_simple):
-    return ClosedFormIncompressible(stacked_simple)
-
-
 @eqx.filter_jit
 def max_rel_dev(stacked_simple, ts, ys):
     """max |P_L(closed form) − P_L(library)| / ΔP over given (lane, t, y) points."""
@@ -104,3 +109,34 @@ def max_rel_dev(stacked_simple, ts, ys):
 
     d = eqx.filter_vmap(lane)(stacked_simple, cf, ts, ys)
     return jnp.max(d) / stacked_simple.supply.pressure_difference[0]
+
+
+@section("levers", needs=("ch3",))
+def run(ctx, out):
+    g = ctx.nominal()
+    grid = ctx.grid
+    _, simple, ts = jr.stacked(g.sc, grid)
+    cf = ClosedFormIncompressible(simple)
+    st = jr.settings()
+    t0 = now()
+    compiled = jr.batch.lower(cf, ts, st, grid).compile()
+    compile_s = now() - t0
+    t0 = now()
+    q, steps, status = jr.block(compiled(cf, ts, st, grid))
+    run_s = now() - t0
+    # e_inf with the closed-form simplified model against the library's
+    e = ch3.e_inf(g.q_full, np.asarray(q), grid)
+    res = {"closed_form_load_pressure": {
+        "compile_s": compile_s, "run_s": run_s, "library_run_s": g.run_simple_s,
+        "speedup_simplified_model": g.run_simple_s / run_s,
+        "steps_mean": float(np.asarray(steps).mean()), "steps_max": int(np.asarray(steps).max()),
+        "all_success": bool((np.asarray(status) == 0).all()),
+        "e_inf_max_rel_dev_vs_library": float(np.max(np.abs(e / g.e_inf - 1))),
+        "grid_warm_s_with_lever": g.run_full_s + run_s,
+        "grid_warm_s_library": g.run_full_s + g.run_simple_s}}
+    out["levers"] = res
+    r = res["closed_form_load_pressure"]
+    print(f"\n== lever: closed-form P_L for the simplified model: run {run_s:.1f} s vs library "
+          f"{g.run_simple_s:.1f} s ({r['speedup_simplified_model']:.1f}×), e_inf max rel dev "
+          f"{r['e_inf_max_rel_dev_vs_library']:.1e}; grid warm {r['grid_warm_s_with_lever']:.1f} s "
+          f"vs {r['grid_warm_s_library']:.1f} s")

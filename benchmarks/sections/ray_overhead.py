@@ -1,4 +1,5 @@
-"""Ray-chunk overhead: ``hydrajax run`` on Ray (local cluster) against the plain run.
+"""Section ``ray``: Ray-chunk overhead, ``hydrajax run`` on Ray (local cluster) against
+the plain run; skipped unless ``hydrajax[ray]`` is installed.
 
 The same configuration and chunk layout (``sweeps/default.toml``, chunks of
 ``CHUNK``), each run a fresh subprocess, alternating plain / Ray / plain / Ray.
@@ -7,45 +8,35 @@ Reported: wall time of the command, the engine's run and compile seconds
 the chunk function once), and the ratio of wall times.
 """
 
-import json
+import importlib.util
 import os
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
+from sections.sweep import DEFAULT_SWEEP, hydrajax_run
+from suite import section
+
 CHUNK = 4
 ROUNDS = 2
 
 
-def _one(config, ray, chunk, smoke):
-    with tempfile.TemporaryDirectory() as d:
-        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "run", str(config), "--out", d + "/res",
-               "--chunk-size", str(chunk)]
-        cmd += (["--smoke"] if smoke else []) + (["--ray", "local"] if ray else [])
-        t0 = time.perf_counter()
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=3000)
-        wall = time.perf_counter() - t0
-        summ = Path(d + "/res/summary.json")
-        s = json.loads(summ.read_text()) if summ.exists() else {}
+def _one(ray, smoke):
+    options = ["--chunk-size", str(CHUNK)] + (["--smoke"] if smoke else []) \
+        + (["--ray", "local"] if ray else [])
+    p, wall, s = hydrajax_run(DEFAULT_SWEEP, *options)
     return {"rc": p.returncode, "wall_s": wall, "engine": s.get("wall_time_s"),
             "backend": s.get("backend"), "chunks": s.get("chunks"),
             "stderr_tail": p.stderr[-800:] if p.returncode else ""}
 
 
+@section("ray")
 def run(ctx, out):
-    try:
-        import ray  # noqa: F401
-    except ImportError:
+    # ray is an optional extra, used only by the subprocesses: ask whether it is there
+    if importlib.util.find_spec("ray") is None:
         out["ray"] = {"skipped": "ray not installed (pip install hydrajax[ray])"}
         return
-    config = HERE.parent / "sweeps/default.toml"
     rows = []
     for _ in range(1 if ctx.smoke else ROUNDS):
         for ray_on in (False, True):
-            r = _one(config, ray_on, CHUNK, ctx.smoke)
+            r = _one(ray_on, ctx.smoke)
             r["ray"] = ray_on
             r["load"] = os.getloadavg()[0]
             rows.append(r)
