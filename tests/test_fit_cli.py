@@ -1,8 +1,13 @@
 """`hydrajax fit` and `hydrajax predict` end to end on bench files written by the
-test from a known valve (never the real data)."""
+test from a known valve (never the real data), and the command line itself."""
 
 import csv
+import dataclasses
+import json
+import os
 import shutil
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -11,8 +16,9 @@ import numpy as np
 import pytest
 
 from hydrajax import LeakyServovalve, Supply
-from hydrajax.faces.cli import main
+from hydrajax.faces.cli import COMMANDS, build_parser, main
 from hydrajax.workflows.fitting import ValveTestModel
+from hydrajax.workflows.fitting.servovalve_bench import VALVE_FIELDS, read_model_file
 
 PSI = 6894.757293168361
 GPM = 3.785411784e-3 / 60
@@ -103,12 +109,16 @@ def test_predict_keeps_columns_and_row_order(fitted, tmp_path):
     assert main(["predict", str(fitted / "model.toml"), "--input", str(inp),
                  "--out", str(out)]) == 0
     rows = read_csv(out)
-    assert rows[0] == ["step", "I [mA]", "Q_S [m^3/s]", "P_L [Pa]"]
+    assert rows[0] == ["step", "I [mA]", "Q_S_predicted [m^3/s]", "P_L_predicted [Pa]"]
     assert [r[0] for r in rows[1:]] == ["0", "1", "2", "3", "4"]
     m = tomllib.loads((fitted / "model.toml").read_text())
     valve = LeakyServovalve(*[np.asarray(m["valve"][f]) for f in (
         "supply_coefficients", "return_coefficients", "null_opening", "supply_leakage_gains",
         "return_leakage_gains", "transition_pressure")])
+    read, supply = read_model_file(fitted / "model.toml")
+    assert supply.supply_pressure == pytest.approx(PS)
+    for f in VALVE_FIELDS:
+        np.testing.assert_array_equal(getattr(read, f), getattr(valve, f))
     x = jnp.asarray(currents_ma) * 1e-3
     model = ValveTestModel(valve)
     np.testing.assert_allclose([float(r[2]) for r in rows[1:]],
@@ -122,7 +132,8 @@ def test_predict_reads_the_bench_format(fitted, bench_folder, tmp_path):
     assert main(["predict", str(fitted / "model.toml"), "--input",
                  str(bench_folder / "pressure_gain.txt"), "--out", str(out)]) == 0
     rows = read_csv(out)
-    assert rows[0] == ["Current [A]", "Pressure [Pa]", "Q_S [m^3/s]", "P_L [Pa]"]
+    assert rows[0] == ["Current [A]", "Pressure [Pa]", "Q_S_predicted [m^3/s]",
+                       "P_L_predicted [Pa]"]
     x = np.array([float(r[0]) for r in rows[1:]])
     assert x.size == 122 and x[0] == pytest.approx(-3e-3) and x[61] == pytest.approx(-3e-3)
 
@@ -146,3 +157,102 @@ def test_bad_inputs_give_clear_errors(fitted, bench_folder, tmp_path, capsys):
     assert main(["predict", str(fitted / "model.toml"), "--input", str(nocur), "--out",
                  str(tmp_path / "x.csv")]) == 2
     assert "no column whose unit is a current" in capsys.readouterr().err
+    wrong_kind = tmp_path / "kind.toml"
+    wrong_kind.write_text('kind = "servo"\n' + CONFIG.read_text())
+    assert main(["fit", str(wrong_kind), "--out", str(tmp_path / "o")]) == 2
+    assert "kind.toml: kind: expected 'actuator', or no kind" in capsys.readouterr().err
+    no_flow = tmp_path / "no_flow.toml"
+    text = CONFIG.read_text().replace("[curves.flow_gain]", '[curves.flow]\nkind = "leakage"')
+    no_flow.write_text(text)
+    assert main(["fit", str(no_flow), "--out", str(tmp_path / "o"), "--data",
+                 str(bench_folder)]) == 2
+    assert ("no_flow.toml: curves.flow.pressure_drop: unknown key; expected one of: file, "
+            "kind, sigma, sign") in capsys.readouterr().err
+    no_flow.write_text(text.replace('pressure_drop = "1000 psi"', ""))
+    assert main(["fit", str(no_flow), "--out", str(tmp_path / "o"), "--data",
+                 str(bench_folder)]) == 2
+    assert ("no_flow.toml: curves: expected a curve of each kind ['leakage', 'pressure_gain', "
+            "'flow_gain']; no 'flow_gain' curve") in capsys.readouterr().err
+
+
+def test_fit_summary_is_strict_json_with_the_model_file_numbers(fitted):
+    summary = json.loads((fitted / "summary.json").read_text())
+    m = tomllib.loads((fitted / "model.toml").read_text())
+    assert summary["parameters"] == m["parameters"]
+    assert summary["channel_rms"] == m["fit"]["rms"]
+    assert summary["closed_form"]["K"] == m["closed_form"]["K"]
+
+
+def test_valve_fields_are_those_of_the_leaky_servovalve():
+    assert VALVE_FIELDS == tuple(f.name for f in dataclasses.fields(LeakyServovalve))
+
+
+@pytest.mark.parametrize("option, shown", [
+    (["--initial-state", "model"], "--initial-state model"),
+    (["--rate", "100"], "--rate 100.0"),
+])
+def test_predict_refuses_options_that_do_not_apply(fitted, tmp_path, capsys, option, shown):
+    inp = tmp_path / "in.csv"
+    inp.write_text("I [mA]\n1\n")
+    out = tmp_path / "out.csv"
+    assert main(["predict", str(fitted / "model.toml"), "--input", str(inp), "--out", str(out)]
+                + option) == 2
+    err = capsys.readouterr().err
+    assert f"model.toml: {shown} does not apply to a fitted servovalve model" in err
+    assert not out.exists()
+
+
+def test_predict_names_the_known_formats_for_an_unknown_one(tmp_path, capsys):
+    model = tmp_path / "model.toml"
+    model.write_text('format = "something.else"\n')
+    inp = tmp_path / "in.csv"
+    inp.write_text("I [mA]\n1\n")
+    assert main(["predict", str(model), "--input", str(inp), "--out",
+                 str(tmp_path / "o.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "model.toml: format: expected one of" in err and "'something.else'" in err
+    assert "'hydrajax.fitted_valve.v1' (`hydrajax fit`)" in err
+    assert "'hydrajax.fitted_actuator.v1'" in err
+
+
+# --- the command line ------------------------------------------------------------------------
+
+
+def test_help_lists_every_command_without_importing_them():
+    code = ("import sys\n"
+            "from hydrajax.faces.cli import main\n"
+            "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+            "print([m for m in sys.modules if m.startswith('hydrajax.faces.')"
+            " and m.endswith('_cmd')])\n")
+    env = dict(os.environ, COLUMNS="200")  # one line per command
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[1], env=env)
+    lines = run.stdout.splitlines()
+    assert lines[-1] == "[]"
+    listed = {line.split()[0]: " ".join(line.split()[1:]) for line in lines
+              if line.startswith("    ") and not line.startswith("     ")}
+    assert list(listed) == ["run", "fit", "predict", "chart", "diagnose"]
+    assert listed == {name: help_line for name, (_, help_line) in COMMANDS.items()}
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_each_command_module_registers_its_command_with_the_listed_help(name):
+    parser = build_parser(name)
+    sub = next(a for a in parser._actions if a.dest == "command")
+    shown = {a.dest: a.help for a in sub._choices_actions}
+    assert shown[name] == COMMANDS[name][1]
+    assert sub.choices[name].description  # the command's own help, from its module
+    assert sub.choices[name].get_default("func") is not None
+
+
+def test_command_help_is_the_full_help(capsys):
+    with pytest.raises(SystemExit):
+        main(["fit", "--help"])
+    out = capsys.readouterr().out
+    assert "usage: hydrajax fit [-h] --out OUT" in out and "--no-figures" in out
+    assert 'kind = "actuator"' in out
+
+
+def test_version(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == "0.1.0"

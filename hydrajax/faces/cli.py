@@ -2,6 +2,8 @@
 
 Each command lives in its own module under ``hydrajax.faces`` and exposes
 ``register(subparsers)``, which adds its sub-parser and sets ``func``.
+``hydrajax --help`` lists the commands from :data:`COMMANDS` without importing
+them; ``hydrajax COMMAND ...`` imports only that command's module.
 """
 
 from __future__ import annotations
@@ -10,29 +12,42 @@ import argparse
 import importlib
 import sys
 
-#: Modules that contribute commands, in the order they appear in ``--help``.
-COMMAND_MODULES = ("hydrajax.faces.run_cmd", "hydrajax.faces.fit_cmd", "hydrajax.faces.chart_cmd",
-                   "hydrajax.faces.diagnose_cmd")
+from hydrajax import __version__
+
+#: The commands, in the order ``--help`` lists them: name -> (module, one-line help).
+COMMANDS = {
+    "run": ("hydrajax.faces.run_cmd", "run a sweep configuration (TOML)"),
+    "fit": ("hydrajax.faces.fit_cmd", "fit a model to data (TOML configuration)"),
+    "predict": ("hydrajax.faces.predict_cmd", "evaluate a fitted or diagnosed model on new inputs"),
+    "chart": ("hydrajax.faces.chart_cmd",
+              "a-priori accuracy of the simplified valve model from the stored chart"),
+    "diagnose": ("hydrajax.faces.diagnose_cmd", "find the effect the model is missing"),
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser; the sub-parser of ``command`` (if one of :data:`COMMANDS`) is built
+    by its module, every other command is listed by name and help only."""
     parser = argparse.ArgumentParser(
         prog="hydrajax",
         description="Simulate, sweep, fit and diagnose electro-hydraulic servo systems.",
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for name, (module, help_line) in COMMANDS.items():
+        if name == command:
+            importlib.import_module(module).register(sub)
+        else:
+            sub.add_parser(name, help=help_line, add_help=False)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    parser = build_parser(command)
     args = parser.parse_args(argv)
     if args.version:
-        from hydrajax import __version__
-
         print(__version__)
         return 0
     if not getattr(args, "func", None):

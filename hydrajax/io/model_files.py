@@ -39,6 +39,18 @@ class PredictOptions:
     initial_state: str = "data"
     rate: float | None = None
 
+    def reject_unused(self, path, model: str, *, uses: tuple[str, ...] = ()) -> None:
+        """:class:`ConfigError` naming the model file at ``path`` and every option given
+        that ``model`` (what the file holds, in words) does not use; ``uses`` names the
+        attributes that apply (``initial_state = "data"`` counts as not given)."""
+        given = {"column": (self.column is not None, f"--column {self.column!r}"),
+                 "initial_state": (self.initial_state != "data",
+                                   f"--initial-state {self.initial_state}"),
+                 "rate": (self.rate is not None, f"--rate {self.rate}")}
+        unused = [flag for name, (on, flag) in given.items() if on and name not in uses]
+        if unused:
+            raise ConfigError(f"{path}: {' and '.join(unused)} does not apply to {model}")
+
 
 @dataclasses.dataclass(frozen=True)
 class Prediction:

@@ -5,7 +5,11 @@
   model of :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`
   as a fit target;
 * :func:`run_study` — ARX reference, baseline fit, effect search (score test,
-  refit, BIC, confirmation window), final refit and free-simulation errors.
+  refit, BIC, confirmation window), final refit and free-simulation errors;
+* :func:`load_config`, :func:`fit_record` — the ``kind = "actuator"`` fit
+  configuration and the configured study of a record (:mod:`.config`);
+* :func:`write_model_file`, :func:`read_model_file`, :func:`predict` — the model
+  file ``hydrajax.fitted_actuator.v1`` (:mod:`.model_file`).
 
 See ``docs/fitting.md``.
 """
@@ -28,4 +32,17 @@ from .study import (
     run_study as run_study,
     score_statistics as score_statistics,
     spectral_peak as spectral_peak,
+)
+from .config import (
+    KIND as KIND,
+    ActuatorFit as ActuatorFit,
+    ActuatorFitConfig as ActuatorFitConfig,
+    is_actuator_config as is_actuator_config,
+    fit_record as fit_record,
+    load_config as load_config,
+)
+from .model_file import (
+    predict as predict,
+    read_model_file as read_model_file,
+    write_model_file as write_model_file,
 )

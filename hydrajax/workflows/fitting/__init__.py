@@ -6,7 +6,9 @@ See ``docs/fitting.md``. The pieces:
 * :class:`Channel` — measured data, its prediction and noise level
   (static servovalve curves, time series through the kernel, or any function);
 * :func:`fit`, :func:`fit_many` — the solve (jit, vmap over starts or datasets),
-  returning a :class:`FitResult` with covariance and identifiability.
+  returning a :class:`FitResult` with covariance and identifiability;
+* :mod:`.servovalve_bench` — the Chapter 4 leakage model fitted to the static
+  bench curves: configuration, fit, and the model file ``hydrajax.fitted_valve.v1``.
 """
 
 from .channels import (
