@@ -8,6 +8,7 @@ benchmark record is used only where present (test skipped otherwise)."""
 import csv
 import json
 import tomllib
+import types
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -22,11 +23,16 @@ from hydrajax.kernel.fixed_step import simulate_fixed_step
 from hydrajax.io import DataError
 from hydrajax.workflows.actuator import (
     EFFECTS,
+    ActuatorFit,
+    ActuatorFitConfig,
     build_system,
+    parameter_values,
     read_actuator_record,
+    read_model_file,
     score_statistics,
     simulate_output,
     spectral_peak,
+    write_model_file,
 )
 from hydrajax.workflows.actuator.study import ActuatorStudySettings, _residual_jacobian, \
     fit_baseline
@@ -281,11 +287,61 @@ def test_predict_round_trip_from_a_written_model(tmp_path):
                  "--out", str(out)]) == 0
     with open(out, newline="") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["k", "extra", "u", "p"]
+    assert rows[0] == ["k", "extra", "u", "p_predicted [output unit]"]
     assert [int(r[0]) for r in rows[1:]] == list(k)
     got = np.array([float(r[3]) for r in rows[1:]])
     ref = reference(values, u, np.arange(n, dtype=float))[:, 2]
     np.testing.assert_allclose(got, ref, atol=5e-3)
+
+
+def test_predict_keeps_a_measured_output_as_read(tmp_path):
+    write_model(tmp_path / "model.toml", TRUE)
+    u = smooth_input(20, 5)
+    write_csv(tmp_path / "in.csv", ["u", "p", "k"],
+              [[repr(float(b)), "1.5", i] for i, b in enumerate(u)])
+    out = tmp_path / "out.csv"
+    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
+                 "--out", str(out)]) == 0
+    with open(out, newline="") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["u", "p", "k", "p_predicted [output unit]"]
+    assert [r[1] for r in rows[1:]] == ["1.5"] * 20
+    ref = simulate_output(build_system(u, np.arange(20.0), TRUE), np.arange(20.0), 2)
+    np.testing.assert_allclose([float(r[3]) for r in rows[1:]], ref, rtol=1e-12)
+
+
+@pytest.mark.parametrize("option, shown", [
+    (["--column", "u"], "--column 'u'"),
+    (["--initial-state", "model"], "--initial-state model"),
+    (["--rate", "50"], "--rate 50.0"),
+])
+def test_predict_refuses_options_that_do_not_apply(tmp_path, capsys, option, shown):
+    write_model(tmp_path / "model.toml", TRUE)
+    write_csv(tmp_path / "in.csv", ["k", "u"], [[i, 0.0] for i in range(5)])
+    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
+                 "--out", str(tmp_path / "o.csv")] + option) == 2
+    err = capsys.readouterr().err
+    assert f"model.toml: {shown} does not apply to a fitted actuator model" in err
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda v: {k: x for k, x in v.items() if k != "damping_ratio"},
+     "model.toml: parameters: expected every baseline field"),
+    (lambda v: dict(v, gain=1.0), "model.toml: parameters: expected fields of "
+     "ActuatorBenchmarkSystem"),
+    (lambda v: dict(v, damping_ratio=-0.2), "model.toml: parameters: "
+     "ActuatorBenchmarkSystem(damping_ratio=-0.2)"),
+])
+def test_bad_model_files_are_refused_with_file_and_key(tmp_path, capsys, edit, message):
+    write_model(tmp_path / "model.toml", edit(TRUE))
+    write_csv(tmp_path / "in.csv", ["k", "u"], [[i, 0.0] for i in range(5)])
+    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
+                 "--out", str(tmp_path / "o.csv")]) == 2
+    assert message in capsys.readouterr().err
+    write_model(tmp_path / "model.toml", TRUE, substeps=0)
+    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
+                 "--out", str(tmp_path / "o.csv")]) == 2
+    assert "model.toml: substeps: " in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("header,rows,match", [
@@ -322,10 +378,49 @@ def test_fit_dispatches_on_kind_and_reports_a_bad_data_path(tmp_path, capsys):
                  str(tmp_path / "nowhere.csv")]) == 2
     assert "nowhere.csv: no such file" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"
-    bad.write_text(cfg.read_text().replace("selection_samples = 288", "selection_samples = 500"))
+    bad.write_text(cfg.read_text().replace("selection_samples = 288", "selection_samples = 500")
+                   .replace("max_effects = 3", "max_effects = 3.0")
+                   .replace('"air_stiffness"]', '"air_stiffness", "backlash"]'))
     assert main(["fit", str(bad), "--out", str(tmp_path / "o"), "--data",
                  str(tmp_path / "nowhere.csv")]) == 2
-    assert "selection_samples=500" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert ("bad.toml: windows.selection_samples: expected 10 < selection_samples < "
+            "fit_samples = 384 (got 500)") in err
+    assert "bad.toml: search.max_effects: Input should be a valid integer (got 3.0)" in err
+    assert "bad.toml: search.candidates: expected effect names from" in err
+    assert "(got unknown ['backlash'])" in err
+
+
+def test_fit_needs_rows_after_the_fit_window(tmp_path, capsys):
+    cfg = REPO / "sweeps" / "fit_actuator.toml"
+    write_csv(tmp_path / "short.csv", ["k", "u", "p"], [[i, 0.0, 0.0] for i in range(384)])
+    assert main(["fit", str(cfg), "--out", str(tmp_path / "o"), "--data",
+                 str(tmp_path / "short.csv")]) == 2
+    assert ("fit_actuator.toml: windows.fit_samples: expected fewer than the 384 rows of "
+            f"{tmp_path / 'short.csv'}") in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_model_file_round_trip(tmp_path):
+    """What :func:`write_model_file` writes, :func:`read_model_file` reads back."""
+    values = dict(TRUE, input_delay=1.2)
+    rec = _record(smooth_input(400, 2), np.zeros(400))
+    settings = ActuatorStudySettings(384, 288, 3, FIT)
+    config = ActuatorFitConfig(Path("fit.toml"), Path("data.csv"), settings)
+    system = build_system(rec.u, rec.times, values)
+    final = types.SimpleNamespace(model=system, as_dict=lambda: {
+        "parameters": {"natural_frequency": {"value": 0.25, "standard_error": float("inf")}},
+        "converged": True, "message": "converged", "num_steps": 7, "unidentifiable": []})
+    study = types.SimpleNamespace(final=final, effects=["input_delay"],
+                                  rms={"fit": {"arx": 0.5}, "test": {"arx": 0.75}})
+    path = write_model_file(tmp_path / "model.toml", ActuatorFit(config, rec, study))
+    read, substeps = read_model_file(path)
+    assert substeps == 3
+    assert read == parameter_values(system)
+    m = tomllib.loads(path.read_text())
+    assert m["fit"]["windows"] == [0, 288, 384, 400]
+    assert m["uncertainty"]["natural_frequency"]["standard_error"] == float("inf")
+    assert m["effects"] == ["input_delay"] and m["rms"]["test"] == {"arx": 0.75}
 
 
 # --- the real benchmark record ------------------------------------------------------------

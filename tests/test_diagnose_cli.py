@@ -81,5 +81,5 @@ def test_bad_options_refused(tmp_path, capsys):
     valve = _write(tmp_path / "model.toml", 'format = "hydrajax.fitted_valve.v1"\n')
     assert main(["predict", str(valve), "--input", str(f), "--out", str(tmp_path / "p.csv"),
                  "--initial-state", "model"]) == 2
-    assert "--initial-state applies to models written by `hydrajax diagnose`" in (
+    assert "model.toml: --initial-state model does not apply to a fitted servovalve model" in (
         capsys.readouterr().err)
