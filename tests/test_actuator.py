@@ -274,19 +274,28 @@ def write_model(path, values, substeps=2):
     path.write_text("\n".join(lines) + "\n")
 
 
+def predict_table(folder, header, rows, options=()):
+    """(exit code, rows of the output CSV or None) of `hydrajax predict` with
+    ``folder/model.toml`` on an input CSV of ``header`` and ``rows``."""
+    write_csv(folder / "in.csv", header, rows)
+    out = folder / "out.csv"
+    code = main(["predict", str(folder / "model.toml"), "--input", str(folder / "in.csv"),
+                 "--out", str(out), *options])
+    if code != 0:
+        return code, None
+    with open(out, newline="") as f:
+        return code, list(csv.reader(f))
+
+
 def test_predict_round_trip_from_a_written_model(tmp_path):
     values = dict(TRUE, input_delay=1.2, flow_asymmetry=0.1)
     write_model(tmp_path / "model.toml", values)
     n = 90
     u = smooth_input(n, 4)
     k = np.arange(100, 100 + n)  # any first index: simulated from rest at the first row
-    write_csv(tmp_path / "in.csv", ["k", "extra", "u"],
-              [[int(a), "x", repr(float(b))] for a, b in zip(k, u)])
-    out = tmp_path / "out.csv"
-    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
-                 "--out", str(out)]) == 0
-    with open(out, newline="") as f:
-        rows = list(csv.reader(f))
+    code, rows = predict_table(tmp_path, ["k", "extra", "u"],
+                               [[int(a), "x", repr(float(b))] for a, b in zip(k, u)])
+    assert code == 0
     assert rows[0] == ["k", "extra", "u", "p_predicted [output unit]"]
     assert [int(r[0]) for r in rows[1:]] == list(k)
     got = np.array([float(r[3]) for r in rows[1:]])
@@ -297,13 +306,9 @@ def test_predict_round_trip_from_a_written_model(tmp_path):
 def test_predict_keeps_a_measured_output_as_read(tmp_path):
     write_model(tmp_path / "model.toml", TRUE)
     u = smooth_input(20, 5)
-    write_csv(tmp_path / "in.csv", ["u", "p", "k"],
-              [[repr(float(b)), "1.5", i] for i, b in enumerate(u)])
-    out = tmp_path / "out.csv"
-    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
-                 "--out", str(out)]) == 0
-    with open(out, newline="") as f:
-        rows = list(csv.reader(f))
+    code, rows = predict_table(tmp_path, ["u", "p", "k"],
+                               [[repr(float(b)), "1.5", i] for i, b in enumerate(u)])
+    assert code == 0
     assert rows[0] == ["u", "p", "k", "p_predicted [output unit]"]
     assert [r[1] for r in rows[1:]] == ["1.5"] * 20
     ref = simulate_output(build_system(u, np.arange(20.0), TRUE), np.arange(20.0), 2)
@@ -317,9 +322,7 @@ def test_predict_keeps_a_measured_output_as_read(tmp_path):
 ])
 def test_predict_refuses_options_that_do_not_apply(tmp_path, capsys, option, shown):
     write_model(tmp_path / "model.toml", TRUE)
-    write_csv(tmp_path / "in.csv", ["k", "u"], [[i, 0.0] for i in range(5)])
-    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
-                 "--out", str(tmp_path / "o.csv")] + option) == 2
+    assert predict_table(tmp_path, ["k", "u"], [[i, 0.0] for i in range(5)], option)[0] == 2
     err = capsys.readouterr().err
     assert f"model.toml: {shown} does not apply to a fitted actuator model" in err
 
@@ -333,14 +336,12 @@ def test_predict_refuses_options_that_do_not_apply(tmp_path, capsys, option, sho
      "ActuatorBenchmarkSystem(damping_ratio=-0.2)"),
 ])
 def test_bad_model_files_are_refused_with_file_and_key(tmp_path, capsys, edit, message):
+    rest = [[i, 0.0] for i in range(5)]
     write_model(tmp_path / "model.toml", edit(TRUE))
-    write_csv(tmp_path / "in.csv", ["k", "u"], [[i, 0.0] for i in range(5)])
-    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
-                 "--out", str(tmp_path / "o.csv")]) == 2
+    assert predict_table(tmp_path, ["k", "u"], rest)[0] == 2
     assert message in capsys.readouterr().err
     write_model(tmp_path / "model.toml", TRUE, substeps=0)
-    assert main(["predict", str(tmp_path / "model.toml"), "--input", str(tmp_path / "in.csv"),
-                 "--out", str(tmp_path / "o.csv")]) == 2
+    assert predict_table(tmp_path, ["k", "u"], rest)[0] == 2
     assert "model.toml: substeps: " in capsys.readouterr().err
 
 

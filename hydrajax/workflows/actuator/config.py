@@ -35,6 +35,14 @@ DEFAULT_DATA = "../shared/data/hydraulic_actuator/actuator_train.csv"
 MIN_SELECTION_SAMPLES = 10
 
 
+def require_known(names, known, what: str):
+    """``names``, or a ValueError (a schema error) listing those not in ``known``."""
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"expected {what} from {list(known)} (got unknown {unknown})")
+    return names
+
+
 class DataTable(Strict):
     """``[data]``: the record ``file`` (columns k, u, p; ``--data FILE`` overrides it)."""
 
@@ -87,11 +95,7 @@ class SearchTable(Strict):
     @pydantic.field_validator("candidates")
     @classmethod
     def _known_effects(cls, names):
-        unknown = [n for n in names if n not in EFFECTS]
-        if unknown:
-            raise ValueError(f"expected effect names from {list(EFFECTS)} (got unknown "
-                             f"{unknown})")
-        return names
+        return require_known(names, EFFECTS, "effect names")
 
 
 class FitTable(Strict):

@@ -23,7 +23,7 @@ from ...io.errors import DataError
 from ...io.model_files import ModelFormat, PredictOptions, Prediction, register_format
 from ...io.schema import ConfigError, Strict, load, write_toml
 from ...systems.actuator_benchmark import ActuatorBenchmarkSystem
-from .config import ActuatorFit
+from .config import ActuatorFit, require_known
 from .data import read_actuator_record
 from .model import BASELINE_FIELDS, build_system, parameter_values, simulate_output
 
@@ -64,11 +64,8 @@ class FittedActuatorFile(Strict):
         if missing:
             raise ValueError(f"expected every baseline field {list(BASELINE_FIELDS)} "
                              f"(got no {missing})")
-        unknown = [f for f in values if f not in ActuatorBenchmarkSystem.units]
-        if unknown:
-            raise ValueError(f"expected fields of ActuatorBenchmarkSystem "
-                             f"{list(ActuatorBenchmarkSystem.units)} (got unknown {unknown})")
-        return values
+        return require_known(values, ActuatorBenchmarkSystem.units,
+                             "fields of ActuatorBenchmarkSystem")
 
 
 def model_file_tables(fit: ActuatorFit) -> dict:
