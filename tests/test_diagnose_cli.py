@@ -1,11 +1,14 @@
-"""`hydrajax diagnose`: bad input is refused naming file, column and problem."""
+"""`hydrajax diagnose`: bad input is refused naming file, column or key, and problem."""
+
+import dataclasses
 
 import numpy as np
 import pytest
 
-from hidden_effects import RIG_TOML as NOMINAL_RIG_TOML
+from hidden_effects import RIG, RIG_TOML as NOMINAL_RIG_TOML
 from hydrajax.faces.cli import main
-from hydrajax.workflows.diagnosis.data import DataError, read_rig, read_time_series
+from hydrajax.io import ConfigError, DataError
+from hydrajax.workflows.diagnosis.data import read_rig, read_time_series
 
 RIG_TOML = NOMINAL_RIG_TOML + """[fit]
 parameters = ["valve.alpha", "cylinder.beta", "load.b"]
@@ -54,11 +57,45 @@ def test_bad_time_series_refused(tmp_path, kwargs, match):
 
 def test_bad_rig_refused(tmp_path):
     f = _write(tmp_path / "rig.toml", RIG_TOML.replace("beta = 1e9", ""))
-    with pytest.raises(DataError, match=r"\[cylinder\] is missing key 'beta'"):
+    with pytest.raises(ConfigError, match=r"rig.toml: cylinder\.beta: required key missing"):
         read_rig(f)
     f = _write(tmp_path / "rig2.toml", RIG_TOML.replace('"load.b"]', '"load.c"]'))
-    with pytest.raises(DataError, match="unknown parameter 'load.c'"):
+    with pytest.raises(ConfigError, match=r"rig2.toml: fit\.parameters: unknown parameter 'load.c'"):
         read_rig(f)
+    f = _write(tmp_path / "rig3.toml", RIG_TOML.replace("PR = 0.0", "PR = 2e7"))
+    with pytest.raises(ConfigError, match=r"rig3.toml: supply: PR = 2e\+07 Pa must be < PS"):
+        read_rig(f)
+
+
+def test_rig_quantities_with_units(tmp_path):
+    # the nominal rig, every quantity given in other units: the same Rig
+    text = (NOMINAL_RIG_TOML.replace("PS = 1e7", 'PS = "100 bar"')
+            .replace("L = 1e-3", 'L = "1 mm"').replace("A1 = 5e-4", 'A1 = "5 cm^2"')
+            .replace("V10 = 7e-5", 'V10 = "70 cm^3"').replace("beta = 1e9", 'beta = "1 GPa"')
+            .replace("b = 2000.0", 'b = "2 kN s/m"'))
+    rig = read_rig(_write(tmp_path / "rig.toml", text))
+    for f in dataclasses.fields(RIG):
+        if f.name != "fit":
+            assert getattr(rig, f.name) == pytest.approx(getattr(RIG, f.name), rel=1e-12), f.name
+    assert rig.fit == RIG.fit
+    assert read_rig(_write(tmp_path / "o.toml", NOMINAL_RIG_TOML + """[options]
+friction_velocity = "5 mm/s"
+""")).friction_velocity == pytest.approx(5e-3, rel=1e-12)
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ('L = 1e-3', 'L = "1 kg"', r"valve\.L: expected a quantity convertible to m \(got '1 kg'"),
+    ('PS = 1e7', 'PS = "100 furlongs"', r"supply\.PS: expected a quantity convertible to Pa"),
+    ('beta = 1e9', 'beta = 1e9\nbetta = 2e9', r"cylinder\.betta: unknown key; expected one of: "
+                                               r"A1, A2, V10, V20, beta, stroke"),
+    ('[load]', '[loads]', r"loads: unknown key"),
+    ('m = 20.0', 'm = -20.0', r"load\.m: expected > 0 kg \(got -20.0\)"),
+])
+def test_bad_rig_quantity_or_key_names_file_and_key(tmp_path, old, new, match):
+    f = _write(tmp_path / "rig.toml", NOMINAL_RIG_TOML.replace(old, new))
+    with pytest.raises(ConfigError, match=match) as e:
+        read_rig(f)
+    assert str(e.value).startswith(f"{f}: ")
 
 
 def test_cli_exit_code_and_message(tmp_path, capsys):

@@ -13,8 +13,9 @@ from hydrajax.systems.effect_plant import leakage_opening
 from hydrajax.workflows.diagnosis import Rig
 from hydrajax.workflows.diagnosis.effects import STATIC_EFFECTS, SYSTEM_EFFECTS, system_effects
 from hydrajax.workflows.diagnosis.generator import SumOfSines, truth_plant
-from hydrajax.workflows.diagnosis.static import StaticBenchModel, StaticCurve
+from hydrajax.workflows.diagnosis.static import StaticBenchModel
 from hydrajax.workflows.fitting import leakage as lk
+from hydrajax.workflows.fitting.bench import BenchCurveData
 
 RIG = Rig(PS=1e7, PR=0.0, alpha=2e-5, L=1e-3, A1=5e-4, A2=5e-4, V10=7e-5, V20=7e-5,
           stroke=0.2, beta=1e9, m=20.0, b=2000.0)
@@ -136,7 +137,7 @@ def test_static_effects_off_and_on():
     x = np.concatenate([np.linspace(-0.02, 0.02, 50), np.linspace(0.02, -0.02, 50)])
     sup = hj.Supply(2e7, 0.0)
     m0 = StaticBenchModel(base)
-    c = StaticCurve("pressure_gain", x, np.zeros_like(x), 1.0, 2e7)
+    c = BenchCurveData("pressure_gain", x, np.zeros_like(x), 1.0, 2e7)
     np.testing.assert_array_equal(np.asarray(c.channel(1.0).predict(m0)),
                                   np.asarray(base.load_pressure(x, sup)))
     h, b, q = 1e-4, 3e-5, 1e-6
@@ -144,7 +145,7 @@ def test_static_effects_off_and_on():
     d = c.direction
     np.testing.assert_allclose(np.asarray(m.load_pressure(x, d, sup)),
                                np.asarray(base.load_pressure(x - b - h * d, sup)), rtol=1e-14)
-    np.testing.assert_allclose(np.asarray(m.leakage(x, d, sup)),
+    np.testing.assert_allclose(np.asarray(m.internal_leakage(x, d, sup)),
                                np.asarray(base.internal_leakage(x - b - h * d, sup)) + q,
                                rtol=1e-14)
     assert set(np.unique(d[1:-1])) == {-1.0, 1.0}

@@ -4,6 +4,7 @@ Every effect named in each of three seeds here; ``-m expensive`` runs ten seeds
 and asks for the issue's 9 of 10. See ``hidden_effects`` for the rig and noise."""
 
 import json
+from csv import DictReader
 
 import numpy as np
 import pytest
@@ -70,7 +71,7 @@ def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
     # on the diagnosed record gives the held-out gap of the diagnosis (here with the
     # adaptive solver instead of the fits' fixed-step RK4)
     from hydrajax.faces.cli import main
-    from hydrajax.workflows.diagnosis.data import read_time_series, write_time_series
+    from hydrajax.workflows.diagnosis.data import write_time_series
     from hydrajax.workflows.diagnosis.records import heldout_mask
 
     kind, duration, rate = MULTISINE
@@ -92,10 +93,17 @@ def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
         pred_csv = tmp_path / f"predicted_{start}.csv"
         assert main(["predict", str(out / "model.toml"), "--input", str(csv), "--out",
                      str(pred_csv), "--initial-state", start]) == 0
-        pred = read_time_series(pred_csv, supply_pressure=RIG.PS)
-        np.testing.assert_array_equal(pred.t, data.t)
-        z = np.concatenate([(pred.xp - data.xp)[held] / 1e-6,
-                            (pred.P1 - data.P1)[held] / 2e4, (pred.P2 - data.P2)[held] / 2e4])
+        # the record's columns as read, then the predictions
+        with open(pred_csv, newline="") as f:
+            rows = list(DictReader(f))
+        assert list(rows[0]) == ["t", "xv", "xp", "P1", "P2", "x_p_predicted [m]",
+                                 "P_1_predicted [Pa]", "P_2_predicted [Pa]"]
+        np.testing.assert_array_equal([float(r["t"]) for r in rows], data.t)
+        pred = {c: np.array([float(r[f"{c}_predicted [{u}]"]) for r in rows])
+                for c, u in (("x_p", "m"), ("P_1", "Pa"), ("P_2", "Pa"))}
+        z = np.concatenate([(pred["x_p"] - data.xp)[held] / 1e-6,
+                            (pred["P_1"] - data.P1)[held] / 2e4,
+                            (pred["P_2"] - data.P2)[held] / 2e4])
         return float(np.sqrt(np.mean(z ** 2)))
 
     assert heldout_gap("model") == pytest.approx(doc["gap_after"], rel=0.05)

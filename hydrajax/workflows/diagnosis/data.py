@@ -1,19 +1,23 @@
-"""Reading and checking diagnosis inputs: time-series CSV files and rig TOML files.
+"""Reading and checking diagnosis inputs: time-series CSV files (data, refused with
+:class:`~hydrajax.io.errors.DataError`) and rig TOML files (configuration, refused
+with :class:`~hydrajax.io.schema.ConfigError`).
 
-Every refusal names the file, the column or key, and the problem.
+Every refusal names the file, the column or key path, and the problem.
 """
 
 from __future__ import annotations
 
 import csv
-import tomllib
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+from pydantic import AfterValidator, StrictStr, model_validator
 
 from ...io.cells import finite_number
 from ...io.errors import DataError
-from .rig import DEFAULT_FIT, Rig
+from ...io.schema import Quantity, Strict, load
+from .rig import DEFAULT_FIT, FRICTION_VELOCITY, LEAKAGE_GAIN, RIG_PARAMETERS, Rig
 from .records import TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
@@ -69,50 +73,91 @@ def read_time_series(path, *, supply_pressure=None) -> TimeSeries:
                       source=str(path))
 
 
-RIG_KEYS = {"supply": ("PS", "PR"), "valve": ("alpha", "L"),
-            "cylinder": ("A1", "A2", "V10", "V20", "stroke", "beta"), "load": ("m", "b", "k")}
+def _known_fit_names(names: tuple[str, ...]) -> tuple[str, ...]:
+    for n in names:
+        if n not in RIG_PARAMETERS:
+            raise ValueError(f"unknown parameter {n!r}; expected some of "
+                             f"{sorted(RIG_PARAMETERS)}")
+    return names
+
+
+#: Rig-file names of the parameters a baseline calibration moves.
+FitNames = Annotated[tuple[StrictStr, ...], AfterValidator(_known_fit_names)]
+
+
+class SupplyTable(Strict):
+    """``[supply]``: supply and return pressure."""
+
+    PS: Quantity("Pa", gt=0)
+    PR: Quantity("Pa", ge=0) = 0.0
+
+    @model_validator(mode="after")
+    def _return_below_supply(self):
+        if not self.PR < self.PS:
+            raise ValueError(f"PR = {self.PR:g} Pa must be < PS = {self.PS:g} Pa")
+        return self
+
+
+class ValveTable(Strict):
+    """``[valve]``: flow coefficient α and spool stroke L."""
+
+    alpha: Quantity("m^2/(s Pa^0.5)", gt=0)
+    L: Quantity("m", gt=0)
+
+
+class CylinderTable(Strict):
+    """``[cylinder]``: areas, chamber volumes at mid-stroke, stroke, bulk modulus."""
+
+    A1: Quantity("m^2", gt=0)
+    A2: Quantity("m^2", gt=0)
+    V10: Quantity("m^3", gt=0)
+    V20: Quantity("m^3", gt=0)
+    stroke: Quantity("m", gt=0)
+    beta: Quantity("Pa", gt=0)
+
+
+class LoadTable(Strict):
+    """``[load]``: mass, damping and stiffness."""
+
+    m: Quantity("kg", gt=0)
+    b: Quantity("N s/m", ge=0) = 0.0
+    k: Quantity("N/m", ge=0) = 0.0
+
+
+class FitTable(Strict):
+    """``[fit]``: the parameters the baseline calibration moves."""
+
+    parameters: FitNames = DEFAULT_FIT
+
+
+class OptionsTable(Strict):
+    """``[options]``: v_s of the smoothed Coulomb law and the start of the leakage gain k."""
+
+    friction_velocity: Quantity("m/s", gt=0) = FRICTION_VELOCITY
+    leakage_gain: Quantity("1", ge=0) = LEAKAGE_GAIN
+
+
+class RigFile(Strict):
+    """A rig file: tables supply, valve, cylinder, load; optional fit and options.
+    Quantities are SI numbers or strings with units (``PS = "100 bar"``)."""
+
+    supply: SupplyTable
+    valve: ValveTable
+    cylinder: CylinderTable
+    load: LoadTable
+    fit: FitTable = FitTable()
+    options: OptionsTable = OptionsTable()
+
+    def rig(self) -> Rig:
+        return Rig(**self.supply.model_dump(), **self.valve.model_dump(),
+                   **self.cylinder.model_dump(), **self.load.model_dump(),
+                   fit=self.fit.parameters, **self.options.model_dump())
 
 
 def read_rig(path) -> Rig:
-    """A :class:`Rig` from a TOML file (tables supply, valve, cylinder, load, optional fit)."""
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise DataError(f"{path}: not valid TOML ({e})") from None
-    unknown = set(raw) - set(RIG_KEYS) - {"fit", "options"}
-    if unknown:
-        raise DataError(f"{path}: unknown table(s) {sorted(unknown)}; expected "
-                        f"{sorted(RIG_KEYS) + ['fit', 'options']}")
-    vals = {}
-    for table, keys in RIG_KEYS.items():
-        t = raw.get(table)
-        if t is None:
-            raise DataError(f"{path}: missing table [{table}] (keys {list(keys)}, SI units)")
-        for k in keys:
-            if k not in t:
-                if table == "load" and k in ("b", "k"):
-                    vals[k] = 0.0
-                    continue
-                if table == "supply" and k == "PR":
-                    vals[k] = 0.0
-                    continue
-                raise DataError(f"{path}: [{table}] is missing key {k!r} (SI units)")
-            v = t[k]
-            if not isinstance(v, int | float) or isinstance(v, bool):
-                raise DataError(f"{path}: [{table}] {k} = {v!r} must be a number in SI units")
-            vals[k] = float(v)
-    fit = tuple(raw.get("fit", {}).get("parameters", DEFAULT_FIT))
-    opts = raw.get("options", {})
-    from ..._checks import ParameterError
-
-    try:
-        return Rig(**vals, fit=fit, **{k: float(v) for k, v in opts.items()
-                                       if k in ("friction_velocity", "leakage_gain")})
-    except ParameterError as e:
-        raise DataError(f"{path}: {e}") from None
+    """The :class:`Rig` of a rig file (:class:`RigFile`); a problem raises
+    :class:`~hydrajax.io.schema.ConfigError` naming the file and the key path."""
+    return load(RigFile, path).rig()
 
 
 def write_time_series(path, data: TimeSeries) -> None:

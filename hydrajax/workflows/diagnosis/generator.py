@@ -26,8 +26,12 @@ from ...components.inputs.base import AbstractSignal
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ...kernel.status import Status
-from .effects import SYSTEM_EFFECTS
+from ...units import factor
+from ..fitting import leakage as lk
+from ..fitting.bench import BenchCurveData
+from .effects import STATIC_EFFECTS, SYSTEM_EFFECTS
 from .records import DEFAULT_SIGMA, TimeSeries
+from .static import BENCH_SIGMA, FLOW_GAIN_SIGN, StaticBenchModel
 
 EXCITATIONS = ("multisine", "chirp", "steps", "null", "resonance")
 
@@ -191,21 +195,17 @@ def generate_seeds(rig, kind: str, hidden: dict | None, seeds, *, duration: floa
 
 def generate_bench_curves(hidden: dict | None = None, *, seed: int = 0, points: int = 400,
                           rated_input: float = 0.025, params=(3.4e-6, 5e-4, 0.6),
-                          supply_pressure: float = 2980 * 6894.757293168361,
-                          flow_pressure_drop: float = 1000 * 6894.757293168361,
+                          supply_pressure: float = 2980 * factor("psi", "Pa"),
+                          flow_pressure_drop: float = 1000 * factor("psi", "Pa"),
                           sigma=None):
     """Static bench curves (leakage, pressure gain, flow gain) of a Chapter 4 valve with
     hidden static effects, each swept up then down over ±rated_input (``points`` rows),
-    plus Gaussian noise (default σ = 0.005 GPM, 30 psi, 0.02 GPM).
+    plus Gaussian noise (default the bench's, :data:`~.static.BENCH_SIGMA`: 0.005 GPM,
+    30 psi, 0.02 GPM).
 
     ``hidden``: ``{"pilot_leakage": {"Q_p": m³/s}, "null_bias": {"x_b": A},
-    "hysteresis": {"h": A}}``. Returns ``{kind: StaticCurve}``."""
-    from ..fitting import leakage as lk
-    from .effects import STATIC_EFFECTS
-    from .static import StaticBenchModel, StaticCurve
-
-    gpm, psi = 6.30901964e-5, 6894.757293168361
-    sigma = sigma or {"leakage": 0.005 * gpm, "pressure_gain": 30 * psi, "flow_gain": 0.02 * gpm}
+    "hysteresis": {"h": A}}``. Returns ``{kind: BenchCurveData}``."""
+    sigma = sigma or BENCH_SIGMA
     hidden = hidden or {}
     values = {"pilot_leakage": 0.0, "null_bias": 0.0, "hysteresis": 0.0}
     keys = {"pilot_leakage": "Q_p", "null_bias": "x_b", "hysteresis": "h"}
@@ -225,8 +225,8 @@ def generate_bench_curves(hidden: dict | None = None, *, seed: int = 0, points: 
     out = {}
     for kind, dp, sign in (("leakage", supply_pressure, 1.0),
                            ("pressure_gain", supply_pressure, 1.0),
-                           ("flow_gain", flow_pressure_drop, -1.0)):
-        c0 = StaticCurve(kind, x, np.zeros_like(x), sigma[kind], dp, sign)
-        y = np.asarray(c0.channel(1.0).predict(model)) + rng.normal(0, sigma[kind], x.size)
-        out[kind] = StaticCurve(kind, x, y, sigma[kind], dp, sign)
+                           ("flow_gain", flow_pressure_drop, FLOW_GAIN_SIGN)):
+        c0 = BenchCurveData(kind, x, np.zeros_like(x), sigma[kind], dp, sign)
+        y = np.asarray(c0.predict(model)) + rng.normal(0, sigma[kind], x.size)
+        out[kind] = BenchCurveData(kind, x, y, sigma[kind], dp, sign)
     return out

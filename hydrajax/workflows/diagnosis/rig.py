@@ -22,6 +22,10 @@ RIG_PARAMETERS = {
 }
 
 DEFAULT_FIT = ("valve.alpha", "cylinder.beta", "load.b")
+#: Default v_s of the smoothed Coulomb law [m/s].
+FRICTION_VELOCITY = 2e-3
+#: Default start of the Chapter 4 leakage gain k [-].
+LEAKAGE_GAIN = 0.3
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,8 +59,8 @@ class Rig:
     b: float = 0.0
     k: float = 0.0
     fit: tuple = DEFAULT_FIT
-    friction_velocity: float = 2e-3
-    leakage_gain: float = 0.3
+    friction_velocity: float = FRICTION_VELOCITY
+    leakage_gain: float = LEAKAGE_GAIN
 
     def __post_init__(self):
         for name in ("PS", "alpha", "L", "A1", "A2", "V10", "V20", "stroke", "beta", "m",

@@ -12,22 +12,41 @@ time; interleaving keeps both sweep directions in both sets).
 
 from __future__ import annotations
 
-import dataclasses
+from pathlib import Path
 
-import equinox as eqx
-import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
-from ...components.supply import Supply
-from ..fitting import Channel, FitSettings, ValveTestModel
+from ...io.bench_curves import read_bench_curve
+from ...io.errors import DataError
+from ...units import factor
+from ..fitting import FitSettings, ValveTestModel
 from ..fitting import leakage as lk
-from ..fitting.bench import sweep_direction
+from ..fitting.bench import AbstractSweptBenchModel, BenchCurveData
 from .effects import STATIC_EFFECTS
+from .localise import region_shares, statement
 from .workflow import diagnose
 
+_GPM = factor("gallon/minute", "m^3/s")
+_PSI = factor("psi", "Pa")
 
-class StaticBenchModel(eqx.Module):
+#: The files of a bench folder, by curve kind.
+BENCH_FILES = {"leakage": "leakage_full_range.txt", "pressure_gain": "pressure_gain.txt",
+               "flow_gain": "flow_gain.txt"}
+#: What each bench file's Y column measures.
+BENCH_QUANTITIES = {"leakage": "flow", "pressure_gain": "pressure", "flow_gain": "flow"}
+#: Noise of the bench readings [SI]: 0.005 GPM (leakage), 30 psi (pressure gain),
+#: 0.02 GPM (flow gain).
+BENCH_SIGMA = {"leakage": 0.005 * _GPM, "pressure_gain": 30 * _PSI, "flow_gain": 0.02 * _GPM}
+#: Sign convention of the flow-gain test: the bench counts flow negative for a
+#: positive current.
+FLOW_GAIN_SIGN = -1.0
+#: What the gaps of a static diagnosis measure.
+GAP_UNIT = ("rms of (model - measured)/sigma over all curves on the held-out rows "
+            "(every 5th row)")
+
+
+class StaticBenchModel(AbstractSweptBenchModel):
     """The Chapter 4 test model plus the static-curve effects (all off = the baseline).
 
     Attributes:
@@ -43,9 +62,10 @@ class StaticBenchModel(eqx.Module):
     pilot_leakage: ArrayLike = 0.0
 
     def shifted(self, x, direction):
+        """The input the valve sees, x − x_b − h·direction [A]."""
         return x - self.null_bias - self.hysteresis * direction
 
-    def leakage(self, x, direction, supply):
+    def internal_leakage(self, x, direction, supply):
         return self.test.internal_leakage(self.shifted(x, direction), supply) + self.pilot_leakage
 
     def load_pressure(self, x, direction, supply):
@@ -53,50 +73,6 @@ class StaticBenchModel(eqx.Module):
 
     def control_flow(self, x, direction, pressure_drop):
         return self.test.control_flow(self.shifted(x, direction), pressure_drop)
-
-
-def _predict_leakage(model, inputs):
-    x, d, supply, sign = inputs
-    return sign * model.leakage(x, d, supply)
-
-
-def _predict_pressure(model, inputs):
-    x, d, supply, sign = inputs
-    return sign * model.load_pressure(x, d, supply)
-
-
-def _predict_flow(model, inputs):
-    x, d, dp, sign = inputs
-    return sign * model.control_flow(x, d, dp)
-
-
-@dataclasses.dataclass(frozen=True)
-class StaticCurve:
-    """One bench curve in SI units, file order (as :class:`~hydrajax.workflows.fitting.bench.BenchCurveData`)."""
-
-    kind: str
-    x: np.ndarray
-    y: np.ndarray
-    sigma: float
-    pressure_difference: float
-    sign: float = 1.0
-
-    @property
-    def direction(self):
-        return sweep_direction(self.x)
-
-    def channel(self, weight):
-        x = jnp.asarray(self.x, float)
-        d = jnp.asarray(self.direction, float)
-        s = jnp.asarray(self.sign, float)
-        if self.kind == "flow_gain":
-            return Channel(self.kind, _predict_flow,
-                           (x, d, jnp.asarray(self.pressure_difference, float), s),
-                           self.y, self.sigma, weight, "m^3/s")
-        sup = Supply(float(self.pressure_difference), 0.0)
-        fn = _predict_leakage if self.kind == "leakage" else _predict_pressure
-        return Channel(self.kind, fn, (x, d, sup, s), self.y, self.sigma, weight,
-                       "m^3/s" if self.kind == "leakage" else "Pa")
 
 
 def static_effects(curves, rated_input, names=None):
@@ -116,8 +92,6 @@ def static_effects(curves, rated_input, names=None):
 
 def localise_static(curves, model, rated_input, *, min_ratio=1.5, top=6):
     """Where the baseline misses each curve: near/far from null, per sweep direction."""
-    from .localise import region_shares, statement
-
     findings = []
     for name, c in curves.items():
         ch = c.channel(1.0)
@@ -158,7 +132,7 @@ DEFAULT_STATIC_FIT = FitSettings(rtol=1e-10, atol=1e-12, max_steps=300, covarian
 def diagnose_static(curves: dict, rated_input: float, *, start=(3.4e-6, 3e-4, 1.0),
                     effects=None, heldout_every=5, fit_settings=DEFAULT_STATIC_FIT,
                     max_effects=3, refit_top=3, log=None):
-    """Find what the Chapter 4 model lacks in bench curves ``{kind: StaticCurve}``.
+    """Find what the Chapter 4 model lacks in bench curves ``{kind: BenchCurveData}``.
 
     Returns the report of :func:`~hydrajax.workflows.diagnosis.workflow.diagnose`.
     Noise levels are the curves' ``sigma``; real curves misfit by far more than
@@ -175,3 +149,44 @@ def diagnose_static(curves: dict, rated_input: float, *, start=(3.4e-6, 3e-4, 1.
     return diagnose(model, params, static_effects(curves, rated_input, effects), channels,
                     masks, fit_settings, n_train, refit_top=refit_top, max_effects=max_effects,
                     locate=lambda m: localise_static(curves, m, rated_input), log=log)
+
+
+def read_bench_folder(folder) -> dict:
+    """The bench curves of ``folder`` (:data:`BENCH_FILES`), as
+    :class:`~hydrajax.io.bench_curves.BenchCurve` by kind."""
+    folder = Path(folder)
+    read = {}
+    for kind, fname in BENCH_FILES.items():
+        f = folder / fname
+        if not f.exists():
+            raise DataError(f"{folder}: missing bench file {fname!r} (needed: "
+                            f"{sorted(BENCH_FILES.values())})")
+        read[kind] = read_bench_curve(f, expect_x="current", expect_y=BENCH_QUANTITIES[kind])
+    return read
+
+
+def diagnose_bench_folder(folder, supply_pressure: float, flow_pressure_drop: float,
+                          rated_current: float, *, effects=None, log=None) -> dict:
+    """:func:`diagnose_static` on the three curves of a bench folder.
+
+    Args:
+        folder: holds :data:`BENCH_FILES`.
+        supply_pressure: P_S of the leakage and pressure-gain tests [Pa] (P_R = 0).
+        flow_pressure_drop: valve pressure drop of the flow-gain test [Pa].
+        rated_current: rated input current [A].
+        effects: candidate names (default: the static library).
+
+    Returns the report of :func:`diagnose_static` plus ``curves``
+    (:class:`BenchCurveData` by kind), ``files`` (path and sha256 of each file
+    read), ``sigma`` (:data:`BENCH_SIGMA`), ``supply_pressure``,
+    ``flow_pressure_drop`` and ``rated_current``."""
+    read = read_bench_folder(folder)
+    curves = {kind: BenchCurveData(kind, c.x, c.y, BENCH_SIGMA[kind],
+                                   flow_pressure_drop if kind == "flow_gain" else supply_pressure,
+                                   FLOW_GAIN_SIGN if kind == "flow_gain" else 1.0)
+              for kind, c in read.items()}
+    rep = diagnose_static(curves, rated_current, effects=effects, log=log)
+    rep.update(curves=curves, sigma=dict(BENCH_SIGMA), supply_pressure=supply_pressure,
+               rated_current=rated_current, flow_pressure_drop=flow_pressure_drop,
+               files={k: {"path": c.path, "sha256": c.sha256} for k, c in read.items()})
+    return rep

@@ -6,8 +6,10 @@ import math
 
 import numpy as np
 
-from ..fitting import FitParameter, FitSettings
+from ..fitting import FitParameter, FitSettings, ParameterSet
+from .data import read_rig, read_time_series
 from .effects import system_effects
+from .generator import hydraulic_frequency
 from .localise import localise_time_series
 from .rig import RIG_PARAMETERS
 from .records import DEFAULT_SIGMA, integration_error, time_series_channel
@@ -27,6 +29,12 @@ INTEGRATION_TOLERANCE = 0.25
 #: final model).
 INTEGRATION_SHARE = 0.1
 DEFAULT_FIT = FitSettings(rtol=1e-6, atol=1e-8, max_steps=100, covariance="sigma")
+#: The initial state of a record's plant: name -> (plant path, unit).
+INITIAL_STATE = {"x_p": ("initial_position", "m"), "v_p": ("initial_velocity", "m/s"),
+                 "P_1": ("initial_pressures[0]", "Pa"), "P_2": ("initial_pressures[1]", "Pa")}
+#: What the gaps of a time-series diagnosis measure.
+GAP_UNIT = ("noise-normalised rms over x_p, P_1, P_2 on the held-out segment "
+            "(1 = noise floor)")
 
 
 def baseline_parameters(rig, plant):
@@ -34,8 +42,6 @@ def baseline_parameters(rig, plant):
     out = []
     for name in rig.fit:
         path, unit = RIG_PARAMETERS[name]
-        from ..fitting.parameters import ParameterSet
-
         v = float(ParameterSet.resolve(plant, [FitParameter(name, path)]).read(plant)[0])
         if v > 0:
             out.append(FitParameter(name, path, v / 10, v * 10, "linear", unit, v))
@@ -45,11 +51,13 @@ def baseline_parameters(rig, plant):
     # the initial state is not known exactly (an unknown pressure offset in a
     # closed chamber integrates into a position drift): fit it too
     half = 0.5 * rig.stroke
-    out.append(FitParameter("initial.x_p", "initial_position", -0.99 * half, 0.99 * half,
-                            "linear", "m", 1e-5))
-    for i, nm in enumerate(("P_1", "P_2")):
-        out.append(FitParameter(f"initial.{nm}", f"initial_pressures[{i}]", rig.PR - 0.05 * (rig.PS - rig.PR),
-                                rig.PS * 1.05, "linear", "Pa", 1e5))
+    path, unit = INITIAL_STATE["x_p"]
+    out.append(FitParameter("initial.x_p", path, -0.99 * half, 0.99 * half, "linear", unit,
+                            1e-5))
+    for nm in ("P_1", "P_2"):
+        path, unit = INITIAL_STATE[nm]
+        out.append(FitParameter(f"initial.{nm}", path, rig.PR - 0.05 * (rig.PS - rig.PR),
+                                rig.PS * 1.05, "linear", unit, 1e5))
     return out
 
 
@@ -70,8 +78,6 @@ def start_plant(rig, data):
     """:func:`plant_for`, with parameters on a zero lower bound moved strictly inside
     (the start of the calibration)."""
     plant = plant_for(rig, data)
-    from ..fitting.parameters import ParameterSet
-
     for p in baseline_parameters(rig, plant):
         if p.lower == 0.0:  # start strictly inside the bounds
             plant = ParameterSet.resolve(plant, [p]).insert(plant, np.asarray([0.01 * p.typical_value]))
@@ -84,8 +90,6 @@ def default_substeps(data, rig) -> int:
     ω_h is the rig's hydraulic natural frequency at mid-stroke and h the step;
     RK4 is stable to ω h ≈ 2.8 on an undamped mode, and at 0.5 its phase
     error per step, (ω h)⁵/120, is 3e-4 rad."""
-    from .generator import hydraulic_frequency
-
     dt = float(np.max(np.diff(data.t))) if data.t.size > 1 else 0.0
     omega = 2 * math.pi * hydraulic_frequency(rig)
     return max(MIN_SUBSTEPS, math.ceil(omega * dt / 0.5))
@@ -138,4 +142,19 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
                 f"the {k} model's fixed-step prediction is up to {worst:.3g} sigma from a "
                 f"tight adaptive solve (held-out gap {gap:.3g}, substeps = {substeps}): "
                 "rerun with more substeps")
+    return rep
+
+
+def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | None = None,
+                         log=None) -> dict:
+    """:func:`diagnose_time_series` on the record ``data_path`` (a ``t, xv, xp, P1, P2``
+    CSV, :func:`~.data.read_time_series`) of the rig in ``rig_path``
+    (:func:`~.data.read_rig`).
+
+    Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
+    ``rig`` (the :class:`~.rig.Rig`)."""
+    rig = read_rig(rig_path)
+    data = read_time_series(data_path, supply_pressure=rig.PS)
+    rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps, log=log)
+    rep.update(record=data, rig=rig)
     return rep

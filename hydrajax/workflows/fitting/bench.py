@@ -9,29 +9,91 @@ current x [A] and, per test,
   with the bench's sign convention ``sign`` (±1).
 
 All curves are fitted together with one (K, x_0, k) (or any parameter list).
+
+A cycled test holds both sweep directions; :func:`sweep_direction` recovers the
+direction of each row from the file order. Models whose curves depend on it
+(a hysteresis) are :class:`AbstractSweptBenchModel`\\ s; a
+:class:`~hydrajax.workflows.fitting.ValveTestModel` (or a bare valve) sees no
+direction. One :class:`BenchCurveData` serves both.
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 from ..._checks import ParameterError
 from ...components.supply import Supply
 from ...components.valves.identification import identify_from_manufacturer_data
-from .channels import (
-    ValveTestModel,
-    control_flow_channel,
-    leakage_channel,
-    load_pressure_channel,
-)
+from .channels import Channel, ValveTestModel, as_test_model
+
+CURVE_KINDS = ("leakage", "pressure_gain", "flow_gain")
+
+
+class AbstractSweptBenchModel(eqx.Module):
+    """A model of the static bench tests whose curves depend on the sweep direction.
+
+    ``direction`` is +1 where the input is being swept up, −1 down, 0 at turning
+    points (:func:`sweep_direction`), one per point of ``x``."""
+
+    @abc.abstractmethod
+    def internal_leakage(self, x, direction, supply: Supply):
+        """Q_S(x) with blocked control ports [m³/s]."""
+
+    @abc.abstractmethod
+    def load_pressure(self, x, direction, supply: Supply):
+        """P_L(x) = P_1 − P_2 with blocked control ports [Pa]."""
+
+    @abc.abstractmethod
+    def control_flow(self, x, direction, pressure_drop):
+        """No-load control flow Q_L(x) [m³/s] at the valve drop ``pressure_drop`` [Pa]."""
+
+
+class _DirectionFree(AbstractSweptBenchModel):
+    """A :class:`ValveTestModel` seen as a swept model: the direction does not matter."""
+
+    test: ValveTestModel
+
+    def internal_leakage(self, x, direction, supply):
+        return self.test.internal_leakage(x, supply)
+
+    def load_pressure(self, x, direction, supply):
+        return self.test.load_pressure(x, supply)
+
+    def control_flow(self, x, direction, pressure_drop):
+        return self.test.control_flow(x, pressure_drop)
+
+
+def as_swept_model(model) -> AbstractSweptBenchModel:
+    """``model`` itself when its curves depend on the sweep direction, else the
+    :class:`ValveTestModel` (or bare valve) ``model`` with the direction ignored."""
+    if isinstance(model, AbstractSweptBenchModel):
+        return model
+    return _DirectionFree(as_test_model(model))
+
+
+def _predict_internal_leakage(model, inputs):
+    x, direction, supply = inputs
+    return as_swept_model(model).internal_leakage(x, direction, supply)
+
+
+def _predict_load_pressure(model, inputs):
+    x, direction, supply = inputs
+    return as_swept_model(model).load_pressure(x, direction, supply)
+
+
+def _predict_control_flow(model, inputs):
+    x, direction, pressure_drop, sign = inputs
+    return sign * as_swept_model(model).control_flow(x, direction, pressure_drop)
 
 
 @dataclasses.dataclass(frozen=True)
 class BenchCurveData:
-    """One static test curve in SI units.
+    """One static test curve in SI units, rows in file order.
 
     Attributes:
         kind: ``"leakage"``, ``"pressure_gain"`` or ``"flow_gain"``.
@@ -41,7 +103,7 @@ class BenchCurveData:
         pressure_difference: P_S − P_R (leakage, pressure gain) or the valve drop
             ΔP_V (flow gain) [Pa].
         sign: bench sign convention of ``y`` (±1).
-        name: channel name.
+        name: channel name (default: ``kind``).
     """
 
     kind: str
@@ -53,7 +115,7 @@ class BenchCurveData:
     name: str = ""
 
     def __post_init__(self):
-        if self.kind not in ("leakage", "pressure_gain", "flow_gain"):
+        if self.kind not in CURVE_KINDS:
             raise ParameterError(f"BenchCurveData(kind={self.kind!r}): expected 'leakage', "
                                  "'pressure_gain' or 'flow_gain'")
         if self.sign not in (1.0, -1.0):
@@ -65,24 +127,42 @@ class BenchCurveData:
     def unit(self):
         return "Pa" if self.kind == "pressure_gain" else "m^3/s"
 
-    def channel(self):
-        if self.kind == "flow_gain":
-            return control_flow_channel(self.x, self.y, self.pressure_difference, self.sigma,
-                                        sign=self.sign, name=self.name)
-        supply = Supply(float(self.pressure_difference), 0.0)
-        y = self.sign * np.asarray(self.y)
-        make = leakage_channel if self.kind == "leakage" else load_pressure_channel
-        return make(self.x, y, supply, self.sigma, name=self.name)
+    @property
+    def direction(self) -> np.ndarray:
+        """Sweep direction of each row (:func:`sweep_direction`)."""
+        return sweep_direction(self.x)
 
-    def predict(self, model: ValveTestModel):
-        """Model curve at ``x`` in the data's sign convention."""
+    def channel(self, weight=1.0) -> Channel:
+        """The curve as a fit channel; ``weight`` (scalar or one per row, e.g. 0 on
+        held-out rows) multiplies the residuals.
+
+        The model is a :class:`ValveTestModel` (or a valve) or an
+        :class:`AbstractSweptBenchModel`, which is also given the sweep direction."""
         x = jnp.asarray(self.x, float)
+        d = jnp.asarray(self.direction, float)
         if self.kind == "flow_gain":
-            return self.sign * model.control_flow(x, self.pressure_difference)
+            inputs = (x, d, jnp.asarray(self.pressure_difference, float),
+                      jnp.asarray(self.sign, float))
+            return Channel(self.name, _predict_control_flow, inputs, self.y, self.sigma,
+                           weight, self.unit)
+        supply = Supply(float(self.pressure_difference), 0.0)
+        predict = (_predict_internal_leakage if self.kind == "leakage"
+                   else _predict_load_pressure)
+        return Channel(self.name, predict, (x, d, supply), self.sign * np.asarray(self.y),
+                       self.sigma, weight, self.unit)
+
+    def predict(self, model):
+        """Model curve at ``x`` in the data's sign convention (``model`` as for
+        :meth:`channel`)."""
+        m = as_swept_model(model)
+        x = jnp.asarray(self.x, float)
+        d = jnp.asarray(self.direction, float)
+        if self.kind == "flow_gain":
+            return self.sign * m.control_flow(x, d, self.pressure_difference)
         supply = Supply(float(self.pressure_difference), 0.0)
         if self.kind == "leakage":
-            return self.sign * model.internal_leakage(x, supply)
-        return self.sign * model.load_pressure(x, supply)
+            return self.sign * m.internal_leakage(x, d, supply)
+        return self.sign * m.load_pressure(x, d, supply)
 
 
 def closed_form_from_curves(curves: dict, rated_input: float):
@@ -133,7 +213,7 @@ def describe_misfit(curve: BenchCurveData, model: ValveTestModel, rated_input: f
             out[f"mean_residual_{lab}"] = float(np.mean(r[sel]))
             out[f"mean_measured_{lab}"] = float(np.mean(y[sel]))
             out[f"mean_model_{lab}"] = float(np.mean(pred[sel]))
-    direction = sweep_direction(x)
+    direction = curve.direction
     for lab, sel in (("rising", direction > 0), ("falling", direction < 0)):
         if np.any(sel):
             out[f"rms_{lab}"] = float(np.sqrt(np.mean(r[sel] ** 2)))
