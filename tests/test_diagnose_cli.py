@@ -107,6 +107,12 @@ def test_cli_exit_code_and_message(tmp_path, capsys):
     assert "needs --rig" in capsys.readouterr().err
     assert main(["diagnose", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "missing bench file" in capsys.readouterr().err
+    assert main(["diagnose", str(tmp_path / "none"), "--out", str(tmp_path / "o")]) == 2
+    assert f"{tmp_path / 'none'}: no such file or folder" in capsys.readouterr().err
+    assert main(["diagnose", str(tmp_path), "--out", str(tmp_path / "o"),
+                 "--supply-pressure", "3 kg"]) == 2
+    assert "--supply-pressure '3 kg': expected a quantity convertible to Pa" in (
+        capsys.readouterr().err)
 
 
 def test_bad_options_refused(tmp_path, capsys):

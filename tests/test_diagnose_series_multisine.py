@@ -11,7 +11,10 @@ import pytest
 
 from hidden_effects import (MULTISINE, RIG, RIG_TOML, TEN_SEEDS, check_named, diagnose_seeds,
                             share_named)
+from hydrajax.faces.cli import main
+from hydrajax.workflows.diagnosis.data import write_time_series
 from hydrajax.workflows.diagnosis.generator import generate_seeds
+from hydrajax.workflows.diagnosis.records import heldout_mask
 
 # (hidden effect, its strength, rival candidates)
 CASES = [
@@ -70,10 +73,6 @@ def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
     # the written model must carry every fitted value: `predict --initial-state model`
     # on the diagnosed record gives the held-out gap of the diagnosis (here with the
     # adaptive solver instead of the fits' fixed-step RK4)
-    from hydrajax.faces.cli import main
-    from hydrajax.workflows.diagnosis.data import write_time_series
-    from hydrajax.workflows.diagnosis.records import heldout_mask
-
     kind, duration, rate = MULTISINE
     (data,) = generate_seeds(RIG, kind, {"coulomb_friction": {"mu": 200.0}}, [5],
                              duration=duration, rate=rate)

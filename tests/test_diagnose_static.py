@@ -7,16 +7,17 @@ pilot leakage 2e-6 m^3/s (0.032 GPM; real bench floor ≈ 0.17 GPM); noise 0.005
 import numpy as np
 import pytest
 
-from hydrajax.workflows.diagnosis.core import score_tests
+from hydrajax.workflows.diagnosis.core import full_parameters, score_tests
 from hydrajax.workflows.diagnosis.generator import generate_bench_curves
 from hydrajax.workflows.diagnosis.static import (
+    DEFAULT_STATIC_FIT,
     StaticBenchModel,
     diagnose_static,
     static_effects,
 )
 from hydrajax.workflows.fitting import fit
 from hydrajax.workflows.fitting import leakage as lk
-from hydrajax.workflows.diagnosis.static import DEFAULT_STATIC_FIT
+from hydrajax.workflows.fitting.parameters import ParameterSet
 
 START = (3.4e-6, 5e-4, 0.6)
 CASES = {
@@ -63,8 +64,6 @@ def test_weak_effect_cannot_tell_or_none():
 
 
 def test_score_statistic_against_finite_differences():
-    from hydrajax.workflows.fitting.parameters import ParameterSet
-
     curves = generate_bench_curves({"pilot_leakage": {"Q_p": 1e-6}}, seed=2, points=200)
     model = StaticBenchModel(lk.symmetric_model(lk.LeakageParameters(*START)))
     chans = [c.channel(1.0) for c in curves.values()]
@@ -72,7 +71,6 @@ def test_score_statistic_against_finite_differences():
     base = fit(model, params, chans, DEFAULT_STATIC_FIT)
     effs = static_effects(curves, 0.025, ["pilot_leakage"])
     n = sum(c.x.size for c in curves.values())
-    from hydrajax.workflows.diagnosis.core import full_parameters
 
     full = ParameterSet.resolve(base.model, full_parameters(params, effs))
     (s,) = score_tests(base.model, full, np.arange(len(full)) < len(params), effs, chans, n)

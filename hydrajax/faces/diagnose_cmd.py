@@ -18,6 +18,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..io.errors import DataError
 from ..io.json_files import write_json
 from ..io.model_files import PredictOptions, format_of
 from ..io.schema import ConfigError, read_toml
@@ -64,6 +65,8 @@ def register(subparsers) -> None:
 def run_diagnose(args) -> int:
     names = args.effects.split(",") if args.effects else None
     try:
+        if not args.data.exists():
+            raise DataError(f"{args.data}: no such file or folder")
         if args.data.is_dir():
             return _run_bench(args, names)
         if args.rig is None:

@@ -8,6 +8,10 @@ direction of the row, from the sign of the input's change in file order).
 
 Held-out rows: every ``heldout_every``-th row of each curve (the curves hold no
 time; interleaving keeps both sweep directions in both sets).
+
+A bench folder (:func:`diagnose_bench_folder`) holds the three curves as
+test-bench exports (:data:`BENCH_FILES`), read with the bench noise model
+:data:`BENCH_SIGMA`.
 """
 
 from __future__ import annotations
