@@ -20,14 +20,10 @@ from pathlib import Path
 
 from ..io.errors import DataError
 from ..io.json_files import write_json
-from ..io.model_files import PredictOptions, format_of
-from ..io.schema import ConfigError, read_toml
-from ..io.tables import write_prediction
+from ..io.schema import ConfigError
 from ..units import QuantityError, to_si
 from ..workflows.diagnosis import diagnose_bench_folder, diagnose_record_file
 from ..workflows.diagnosis.model_files import (
-    RIG_FORMAT,
-    VALVE_FORMAT,
     write_rig_model,
     write_valve_model,
 )
@@ -128,29 +124,3 @@ def _print(rep):
         print("  " + w["statement"])
     for w in rep.get("warnings", []):
         print(f"warning: {w}")
-
-
-# --- hydrajax predict on a diagnosed model ----------------------------------------------
-
-
-def is_diagnosed_model(path) -> bool:
-    """True for a model file written by ``hydrajax diagnose``."""
-    try:
-        return read_toml(path).get("format") in (RIG_FORMAT, VALVE_FORMAT)
-    except ConfigError:
-        return False
-
-
-def run_predict_diagnosed(args) -> int:
-    """``hydrajax predict`` for a model written by ``hydrajax diagnose``: the input
-    columns as read plus ``<quantity>_predicted [<unit>]``."""
-    options = PredictOptions(column=args.column, initial_state=args.initial_state)
-    try:
-        prediction = format_of(args.model).predict(args.model, args.input, options)
-        write_prediction(args.out, prediction)
-    except ValueError as e:  # DataError, ConfigError
-        print(f"hydrajax predict: {e}", file=sys.stderr)
-        return 2
-    status = f"; {prediction.status}" if prediction.status else ""
-    print(f"wrote {args.out} ({len(prediction.rows)} rows{status})")
-    return 0

@@ -20,12 +20,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import tomli_w
 
 from .._checks import ParameterError
 from ..io.errors import DataError
 from ..io.json_files import write_json
-from ..io.schema import ConfigError, _toml_plain, read_toml
+from ..io.schema import ConfigError, read_toml
 from ..workflows import actuator
 from ..workflows.fitting import servovalve_bench
 from .figures.actuator import actuator_fit_figure
@@ -92,14 +91,3 @@ def _actuator_report(fitted, out: Path, figures: bool) -> None:
     for w in ("fit", "test"):
         print(f"  {w:>4s} window: " + ", ".join(f"{k} {v:.4f}" for k, v in study.rms[w].items()))
     print(f"wrote {out / 'model.toml'}")
-
-
-# --- used by ``hydrajax diagnose`` until it writes its model files with
-# ``hydrajax.io.schema.write_toml`` --------------------------------------------------------
-
-VALVE_FIELDS = servovalve_bench.VALVE_FIELDS
-
-
-def _toml_value(v) -> str:
-    """``v`` as a TOML value (the right-hand side of ``key = v``)."""
-    return tomli_w.dumps({"v": _toml_plain(v)}).removeprefix("v = ").rstrip("\n")

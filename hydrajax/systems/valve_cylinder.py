@@ -2,7 +2,6 @@
 
 from typing import ClassVar
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
@@ -82,7 +81,7 @@ class ValveCylinderSystem(AbstractSystem):
         return jnp.stack([half, half * VELOCITY_SCALE_RATE, ps, ps])
 
     def outputs(self, t, y):
-        x, v, p = y[0], y[1], y[2:4]
+        v, p = y[1], y[2:4]
         xv = self.spool_position(t, y)
         q1, q2 = self.valve.port_flows(xv, p, self.supply)
         return {

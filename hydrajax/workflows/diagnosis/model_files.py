@@ -28,7 +28,6 @@ import pydantic
 from pydantic import StrictStr
 
 from ...components.supply import Supply
-from ...components.valves.servo import LeakyServovalve
 from ...io.model_files import ModelFormat, PredictOptions, Prediction, register_format
 from ...io.schema import ConfigError, Quantity, Strict, load, write_toml
 from ...io.tables import read_csv_table, read_quantity_column
@@ -37,6 +36,7 @@ from ...kernel.status import Status
 from ...systems.effect_plant import EffectPlant
 from ..fitting import FitParameter, ParameterSet, ValveTestModel
 from ..fitting.bench import sweep_direction
+from ..fitting.servovalve_bench import LeakyServovalveTable
 from .data import CylinderTable, FitNames, LoadTable, OptionsTable, SupplyTable, ValveTable
 from .data import read_time_series
 from .effects import SYSTEM_EFFECTS, system_effects
@@ -100,17 +100,6 @@ class RigModelFile(Strict):
     initial: InitialTable | None = None  # type: ignore[valid-type]
 
 
-class LeakyValveTable(Strict):
-    """``[valve]`` of a valve model: the fields of :class:`~hydrajax.LeakyServovalve`."""
-
-    supply_coefficients: tuple[float, float]
-    return_coefficients: tuple[float, float]
-    null_opening: float
-    supply_leakage_gains: tuple[float, float]
-    return_leakage_gains: tuple[float, float]
-    transition_pressure: float = 0.0
-
-
 class StaticEffectsTable(Strict):
     """``[effects]`` of a valve model: x_b [A], h [A], Q_p [m³/s] and the effects added."""
 
@@ -132,7 +121,7 @@ class ValveModelFile(Strict):
     """A static valve model (:data:`VALVE_FORMAT`)."""
 
     format: Literal[VALVE_FORMAT]  # type: ignore[valid-type]
-    valve: LeakyValveTable
+    valve: LeakyServovalveTable
     effects: StaticEffectsTable = StaticEffectsTable()
     conditions: ConditionsTable
 
@@ -228,7 +217,7 @@ def write_valve_model(path, model: StaticBenchModel, supply_pressure: float,
     valve = model.test.valve
     data = {
         "format": VALVE_FORMAT,
-        "valve": {f: getattr(valve, f) for f in LeakyValveTable.model_fields},
+        "valve": LeakyServovalveTable.of(valve),
         "effects": {f: float(getattr(model, f)) for f in StaticEffectsTable.model_fields
                     if f != "added"} | {"added": list(effects)},
         "conditions": {"supply_pressure": float(supply_pressure), "return_pressure": 0.0,
@@ -242,7 +231,7 @@ def write_valve_model(path, model: StaticBenchModel, supply_pressure: float,
 def read_valve_model(path) -> tuple[StaticBenchModel, Supply, float]:
     """(bench model, supply of the leakage and pressure tests, rated current [A])."""
     f = load(ValveModelFile, path)
-    valve = LeakyServovalve(**{k: np.asarray(v, float) for k, v in f.valve.model_dump().items()})
+    valve = f.valve.build()
     effects = f.effects.model_dump(exclude={"added"})
     c = f.conditions
     return (StaticBenchModel(ValveTestModel(valve), **effects),
