@@ -1,6 +1,6 @@
-"""One definition of "robust": ``hydrajax run`` (engine + ch5_robustness analysis) and
-``robustness.robustness_study`` report the same verdicts, ranges, saturation and marginal β on
-the same grid."""
+"""``hydrajax run`` (engine metrics + the ch5_robustness analysis) and
+``robustness.robustness_study`` (its own β sweep) give the same window metrics, verdicts
+and headline numbers (ranges, saturation, marginal β, errors at β_nom) on the same grid."""
 
 import json
 from pathlib import Path
@@ -42,11 +42,12 @@ def test_cli_and_study_report_the_same_robust_range(tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(_config(tmp_path)), "--out", str(out), "--no-figures"]) == 0
     cli = json.loads((out / "summary.json").read_text())
-    study, sweeps = robustness.robustness_study(N, controllers=("singular_perturbation",),
-                                         trajectories=("sine",))
+    summaries, sweeps = robustness.robustness_study(N, controllers=("singular_perturbation",),
+                                                    trajectories=("sine",))
     sp = "singular_perturbation"
     ds = xr.open_zarr(out / "results.zarr")
     sw = sweeps[(sp, "sine")]
+    # the engine's metrics and the study's own β sweep, sample window for sample window
     np.testing.assert_allclose(ds["beta_ratio"].values, sw["ratio"], rtol=1e-13)
     for name, key in (("max_error", "max_error_sp"), ("ss_error", "ss_error_sp"),
                       ("saturation_fraction", "saturation_sp")):
@@ -57,16 +58,31 @@ def test_cli_and_study_report_the_same_robust_range(tmp_path):
         "status": ds["status_sp"].values, "growth_rate": ds["growth_sp"].values,
         "max_error": ds["max_error_sp"].values,
         "saturation_fraction": ds["saturation_sp"].values}})["verdicts"][sp]
+    # the verdicts from the engine's arrays and those of the study's runs
     assert list(verdicts) == list(sw["verdict"]) == [0, 1, 1, 1, 1, 1, 1, 1, 1]
-    assert cli["robust_range"] == pytest.approx(study["robust_range"], rel=1e-12)
-    assert cli["robust_range_by_controller"][sp] == pytest.approx(
-        study["robust_range_by_controller"][sp]["sine"], rel=1e-12)
+    # every headline entry of the study is in summary.json with the same value
+    study = summaries["sine"]
+    assert set(study) <= set(cli)
+    for key, value in study.items():
+        _assert_close(cli[key], value, key)
     # saturation only at 0.05 β_nom, where the loop is unstable
     assert cli["saturation"][sp]["ratio_max"] == pytest.approx(0.05, rel=1e-12)
-    assert cli["saturation"][sp]["points"] == study["saturation"][sp]["sine"]["points"] == 1
-    assert cli["saturation"][sp]["max_fraction"] == pytest.approx(
-        study["saturation"][sp]["sine"]["max_fraction"], rel=1e-12)
-    for key in ("beta_marginal_ratio", "max_error_nominal", "ss_error_nominal"):
-        assert cli[key] == pytest.approx(study[key], rel=1e-9)
+    assert cli["saturation"][sp]["points"] == 1
     assert cli["beta_marginal_ratio"] == pytest.approx(cli["beta_marginal_ratio_analytic"],
                                                        rel=1e-3)
+
+
+def _assert_close(got, expected, where):
+    """Equal structure; numbers to 1e-9 relative."""
+    if isinstance(expected, dict):
+        assert isinstance(got, dict) and set(got) == set(expected), where
+        for k in expected:
+            _assert_close(got[k], expected[k], f"{where}.{k}")
+    elif isinstance(expected, list | tuple):
+        assert isinstance(got, list) and len(got) == len(expected), where
+        for i, (g, e) in enumerate(zip(got, expected)):
+            _assert_close(g, e, f"{where}[{i}]")
+    elif isinstance(expected, float):
+        assert got == pytest.approx(expected, rel=1e-9), where
+    else:
+        assert got == expected, where

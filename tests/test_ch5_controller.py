@@ -20,11 +20,11 @@ REF = robustness.sine_reference()
 RNG = np.random.default_rng(5)
 
 
-def _measurements(n):
+def _measurements(n, rng=RNG):
     """Random states inside the stroke with pressures inside (P_R, P_S)."""
-    x = RNG.uniform(-0.1, 0.1, n)
-    v = RNG.uniform(-3, 3, n)
-    p = RNG.uniform(2e6, 19e6, (n, 2))
+    x = rng.uniform(-0.1, 0.1, n)
+    v = rng.uniform(-3, 3, n)
+    p = rng.uniform(2e6, 19e6, (n, 2))
     return np.column_stack([x, v, p])
 
 
@@ -118,13 +118,17 @@ def test_feedback_linearising_law_inverts_with_nominal_beta():
     ctrl = robustness.feedback_linearising_controller(REF)
     kp, kv = robustness.gains()
     m, b, k = robustness.MASS, robustness.DAMPING, robustness.STIFFNESS
+    rng = np.random.default_rng(11)
     for ratio, should_hold in ((1.0, True), (2.0, False)):
         sys = robustness.system(REF, ratio * robustness.NOMINAL_BULK_MODULUS, ctrl)
-        for y in _measurements(10):
+        checked = 0
+        for y in _measurements(40, rng):
             t = 0.031
             dy = np.asarray(sys.vector_field(t, jnp.asarray(y)))
+            # the identity holds only inside the valve stroke (no spool saturation)
             if abs(float(sys.spool_position(t, jnp.asarray(y)))) >= robustness.SPOOL_STROKE:
                 continue
+            checked += 1
             xd, vd, ad, jd = (float(q) for q in time_derivatives(REF, t, 3))
             e, de, dde = y[0] - xd, y[1] - vd, dy[1] - ad
             force = robustness.AREA * (y[2] - y[3])
@@ -134,6 +138,7 @@ def test_feedback_linearising_law_inverts_with_nominal_beta():
             lhs, rhs = fdot - dh, -ctrl.force_rate * (force - h)
             close = abs(lhs - rhs) <= 1e-8 * (abs(fdot) + abs(dh))
             assert close == should_hold
+        assert checked >= 20, f"only {checked} of 40 states inside the valve stroke"
 
 
 def test_bad_gains_are_named():

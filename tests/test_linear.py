@@ -8,7 +8,7 @@ import pytest
 import hydrajax as hj
 from hydrajax.systems import velocity_transfer_function
 
-from nominal import AREA, BETA, KC, L, MASS, RIP, STROKE, SUPPLY, VT, full_system
+from nominal import AREA, BETA, KC, L, MASS, RIP, SUPPLY, VT, full_system
 
 # Table 3.1: (mass, beta, area, volume) multipliers and the tabulated ω_h [Hz]
 TABLE_3_1 = {

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from hydrajax.faces import run_cmd
 from hydrajax.faces.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,11 +57,9 @@ def test_rerun_resumes_without_computing(smoke_run, capsys):
 
 
 def test_engine_error_exit_code(tmp_path, monkeypatch, capsys):
-    import hydrajax.workflows.sweep as sweep
-
     def broken(*args, **kwargs):
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(sweep, "run_sweep", broken)
+    monkeypatch.setattr(run_cmd, "run_sweep", broken)
     assert main(["run", str(DEFAULT), "--smoke", "--out", str(tmp_path)]) == 1
     assert "RuntimeError: disk on fire" in capsys.readouterr().err

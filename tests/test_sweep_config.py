@@ -1,6 +1,7 @@
 """Sweep configuration files: validation (exact messages), units, grid expansion,
 ``--dry-run``. Nothing here compiles."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 
 from hydrajax.faces.cli import main
 from hydrajax.faces.config import ConfigError, load_config
-from hydrajax.workflows.sweep import expand, plan_sweep
+from hydrajax.workflows.sweep import SweepSpecError, analysis_names, expand, plan_sweep
 from hydrajax.workflows.sweep.metrics import metric_names
 from hydrajax.workflows.sweep.models import model_names
 
@@ -86,6 +87,9 @@ BAD = [
      "metrics.q_rms.output: an output of model full: F, P_L, Q_1, Q_2, Q_L, x_v (got 'Q_X')"),
     ('headline = ["q_rms"]', 'headline = ["q_rmss"]',
      "summary.headline[0]: one of the metrics (q_rms) (got 'q_rmss')"),
+    ('headline = ["q_rms"]', 'headline = ["q_rms"]\nanalyses = ["ch3_chart", "ch4_leakage"]',
+     "summary.analyses[1]: unknown analysis 'ch4_leakage'; expected one of: "
+     + ", ".join(analysis_names())),
     ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "metrics", file = "a", metrics = ["q_rms"], x = "f" }]',
      "outputs.figures[0].x: an axis name or result variable (got 'f')"),
     ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "trace", file = "a", output = "Q_L", colour = 1 }]',
@@ -100,6 +104,20 @@ def test_bad_config_message(tmp_path, old, new, expected):
     assert message.startswith(f"{path}: {expected}"), message
     assert {"incompressible", "valve_cylinder"} <= set(model_names())
     assert {"max_abs", "relative_error", "rms"} <= set(metric_names())
+
+
+def test_unknown_analysis_is_refused_before_the_run(tmp_path, capsys):
+    """The analyses are the registered ones (the studies register theirs); the CLI
+    refuses an unknown name with exit 2, and the engine refuses it in a spec."""
+    assert {"ch3_accuracy", "ch3_chart", "ch5_robustness"} <= set(analysis_names())
+    path = variant(tmp_path, 'headline = ["q_rms"]', 'headline = ["q_rms"]\nanalyses = ["nope"]')
+    assert main(["run", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: invalid configuration\n{path}: summary.analyses[0]: unknown "
+                          "analysis 'nope'; expected one of: ch3_accuracy, ch3_chart,"), err
+    spec = load_config(TINY).spec
+    with pytest.raises(SweepSpecError, match=r"summary.analyses\[0\].*got 'nope'"):
+        plan_sweep(dataclasses.replace(spec, analyses=("nope",)))
 
 
 def test_unknown_top_level_key(tmp_path):

@@ -27,8 +27,8 @@ def setup():
     return spec, plan, compile_plan(plan)
 
 
-def test_forward_mode_matches_central_differences(setup):
-    spec, plan, compiled = setup
+def _central_difference_inputs(spec):
+    """The base point, then ± a relative step H in each of PATHS."""
     p0 = np.array([spec.parameters[p] for p in PATHS])
     rows = [p0.copy()]
     for j in range(len(PATHS)):
@@ -36,7 +36,12 @@ def test_forward_mode_matches_central_differences(setup):
             r = p0.copy()
             r[j] *= 1 + sign * H
             rows.append(r)
-    inputs = {p: np.array([r[j] for r in rows]) for j, p in enumerate(PATHS)}
+    return p0, {p: np.array([r[j] for r in rows]) for j, p in enumerate(PATHS)}
+
+
+def test_forward_mode_matches_central_differences(setup):
+    spec, plan, compiled = setup
+    p0, inputs = _central_difference_inputs(spec)
     out = {k: np.asarray(v) for k, v in compiled.call(inputs).items()}
     assert np.all(out["status_full"] == 0)
     m = out["q_rms"]
@@ -49,9 +54,20 @@ def test_forward_mode_matches_central_differences(setup):
 
 
 def test_sensitivities_are_stored(setup, tmp_path):
+    """The stored dataset holds the sensitivities of its own metric: ∂q_rms/∂p equal to
+    a central difference of q_rms (the same compiled function at p(1 ± H)), and the
+    normalised one (p/q_rms)·∂q_rms/∂p, with their units."""
     spec, plan, compiled = setup
     ds = run_sweep(plan, tmp_path, compiled=compiled).dataset
+    p0, inputs = _central_difference_inputs(spec)
+    m = np.asarray(compiled.call(inputs)["q_rms"])
+    assert float(ds["q_rms"]) == pytest.approx(m[0], rel=1e-12)
+    for j, p in enumerate(PATHS):
+        raw, norm = sensitivity_names("q_rms", p)
+        fd = (m[1 + 2 * j] - m[2 + 2 * j]) / (2 * H * p0[j])
+        assert float(ds[raw]) == pytest.approx(fd, rel=2e-5), p
+        assert float(ds[norm]) == pytest.approx(float(ds[raw]) * p0[j] / float(ds["q_rms"]),
+                                                rel=1e-12), p
     raw, norm = sensitivity_names("q_rms", "load.mass")
     assert ds[raw].attrs["units"] == "(m^3/s)/(kg)"
     assert ds[norm].attrs["units"] == "1"
-    assert np.isfinite(ds[raw].values) and np.isfinite(ds[norm].values)

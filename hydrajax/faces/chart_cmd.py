@@ -15,6 +15,10 @@ import math
 import sys
 from pathlib import Path
 
+import xarray as xr
+
+from ..workflows.valve_accuracy import AccuracyChart, ChartQueryError, query_chart
+
 DEFAULT_CHART = Path("results") / "ch3_chart"
 
 
@@ -38,10 +42,6 @@ def register(subparsers) -> None:
 
 def load_chart(path: Path):
     """The :class:`~hydrajax.workflows.valve_accuracy.AccuracyChart` stored at ``path``."""
-    import xarray as xr
-
-    from ..workflows.valve_accuracy import AccuracyChart
-
     store = path if path.name.endswith(".zarr") else path / "results.zarr"
     if not store.exists():
         raise FileNotFoundError(f"{store}: no chart here; make it with "
@@ -55,8 +55,6 @@ def load_chart(path: Path):
 
 
 def run(args) -> int:
-    from ..workflows.valve_accuracy import ChartQueryError, query_chart
-
     omega_h = args.omega_h if args.omega_h is not None else (
         2 * math.pi * args.f_h if args.f_h is not None else None)
     try:

@@ -14,6 +14,14 @@ import time
 import traceback
 from pathlib import Path
 
+from tqdm import tqdm
+
+from ..workflows.sweep import SweepSpecError, plan_sweep, run_sweep
+from ..workflows.sweep.models import REQUIRED, get_model
+from ..workflows.sweep.ray_backend import run_sweep_ray
+from .config import ConfigError, load_config
+from .figures.sweep import make_figures
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -54,8 +62,6 @@ class _Progress:
         self.start = time.perf_counter()
         self.bar = None
         if sys.stderr.isatty():
-            from tqdm import tqdm
-
             self.bar = tqdm(total=total, unit="scenario", file=sys.stderr)
         self.last = 0
 
@@ -79,8 +85,6 @@ class _Progress:
 
 def parameter_table(spec) -> str:
     """Parameter paths of the spec's models with SI unit, default and description."""
-    from ..workflows.sweep.models import REQUIRED, get_model
-
     rows, seen = [], set()
     for m in spec.models:
         for path, ps in get_model(m.builder).parameters.items():
@@ -99,8 +103,6 @@ def _run_on_ray(plan, out, args, progress):
         import ray
     except ImportError:
         raise RuntimeError("--ray needs the ray package: pip install hydrajax[ray]") from None
-    from ..workflows.sweep.ray_backend import run_sweep_ray
-
     ray.init(address=None if args.ray == "local" else args.ray, include_dashboard=False)
     try:
         return run_sweep_ray(plan, out, max_retries=args.retries, on_chunk=progress)
@@ -109,9 +111,6 @@ def _run_on_ray(plan, out, args, progress):
 
 
 def run(args) -> int:
-    from ..workflows.sweep import SweepSpecError, plan_sweep, run_sweep
-    from .config import ConfigError, load_config
-
     try:
         models = None if args.models is None else [m.strip() for m in args.models.split(",")]
         loaded = load_config(args.config, smoke=args.smoke, models=models)
@@ -121,12 +120,6 @@ def run(args) -> int:
         return 2
     except SweepSpecError as err:
         print(f"error: invalid configuration\n{args.config}: {err}", file=sys.stderr)
-        return 2
-    from .analyses import check_names
-
-    bad = check_names(loaded.config.summary.analyses, str(args.config))
-    if bad:
-        print("error: invalid configuration\n" + "\n".join(bad), file=sys.stderr)
         return 2
     if args.list_parameters:
         print(parameter_table(loaded.spec))
@@ -155,14 +148,7 @@ def run(args) -> int:
         traceback.print_exc()
         return 1
     progress.close()
-    figures = []
-    if not args.no_figures:
-        from .figures import make_figures
-
-        figures = make_figures(outcome.dataset, loaded, out / "figures")
-    from .analyses import apply as apply_analyses
-
-    figures += apply_analyses(loaded.config.summary.analyses, outcome, out, figures=not args.no_figures)
+    figures = [] if args.no_figures else make_figures(outcome.dataset, loaded, out / "figures")
     s = outcome.summary
     wt = s["wall_time_s"]
     print(f"results: {out / 'results.zarr'}")

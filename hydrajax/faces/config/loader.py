@@ -25,12 +25,15 @@ from ...workflows.sweep import (
     SweepSpecError,
     TimeGrid,
 )
+from ...workflows.sweep.analyses import analysis_names
+from ...workflows.sweep.engine import validate
+from ...workflows.sweep.grid import expand
 from ...workflows.sweep.metrics import get_metric, metric_names
 from ...workflows.sweep.models import REQUIRED, get_model, model_names
-from ...workflows.sweep.scenario import variable_info
-from .schema import SweepConfig
+from ...workflows.sweep.scenario import _output_units, variable_info
 from ...io.schema import ConfigError, error_lines
 from ...units import QuantityError, to_si
+from .schema import SweepConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -338,17 +341,18 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
     for i, h in enumerate(cfg.summary.headline):
         if h not in cfg.metrics:
             errors.add(f"summary.headline[{i}]", f"one of the metrics ({', '.join(cfg.metrics)}) (got {h!r})")
+    for i, name in enumerate(cfg.summary.analyses):
+        if name not in analysis_names():
+            errors.add(f"summary.analyses[{i}]", f"unknown analysis {name!r}; expected one of: "
+                                                 f"{', '.join(analysis_names())}")
     errors.raise_if_any()
     spec = SweepSpec(
         name=cfg.name or path.stem, parameters=base, models=tuple(models), axes=tuple(axes),
         solver=SolverSpec(cfg.solver.name, cfg.solver.rtol, cfg.solver.atol, cfg.solver.max_steps, dt0),
         time=TimeGrid(periods, ppp, time.metric_periods), metrics=tuple(metrics),
         traces=tuple(cfg.outputs.traces), sensitivities=tuple(sens),
-        headline=tuple(cfg.summary.headline), source=text)
+        headline=tuple(cfg.summary.headline), analyses=tuple(cfg.summary.analyses), source=text)
     try:
-        from ...workflows.sweep.engine import validate
-        from ...workflows.sweep.grid import expand
-
         validate(spec, expand(spec))
         _check_outputs(spec, cfg, errors)
     except SweepSpecError as err:
@@ -362,8 +366,6 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
 
 
 def _check_outputs(spec: SweepSpec, cfg: SweepConfig, errors: _Errors) -> None:
-    from ...workflows.sweep.scenario import _output_units
-
     units = _output_units(spec)
     for i, out in enumerate(spec.traces):
         for m in spec.models:

@@ -116,7 +116,7 @@ class SummaryConfig(Strict):
     """``[summary]``: metrics summarised in summary.json."""
 
     headline: list[StrictStr] = []
-    analyses: list[StrictStr] = []  # study analyses run after the sweep (hydrajax.faces.analyses)
+    analyses: list[StrictStr] = []  # registered sweep analyses (hydrajax.workflows.sweep.analyses)
 
 
 class SmokeConfig(Strict):

@@ -1,16 +1,18 @@
-"""The plotting back end of every figure: matplotlib on Agg, PNG and PDF."""
+"""The plotting back end of every figure: matplotlib on Agg (files only), PNG and PDF."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib
+
+matplotlib.use("Agg", force=True)
+
+import matplotlib.pyplot as plt  # noqa: E402  (after the back end is chosen)
+
 
 def pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
+    """``matplotlib.pyplot`` on the Agg back end."""
     return plt
 
 

@@ -1,13 +1,25 @@
-"""Figures any sweep configuration can ask for (``[[outputs.figures]]``): metrics
-against an axis, and stored traces."""
+"""The figures of a sweep configuration: those it asks for in ``[[outputs.figures]]``
+(metrics against an axis, stored traces) and those of its ``[summary] analyses``
+(:data:`ANALYSIS_FIGURES`)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from ..config import axis_value
+from . import bulk_modulus_robustness, valve_accuracy
 from ._plot import pyplot, save
+
+#: The figures of the sweep analyses (by registered name; an analysis without an entry
+#: draws none): (dataset, folder) -> the files written.
+ANALYSIS_FIGURES: dict[str, Callable[[object, Path], list[Path]]] = {
+    "ch3_accuracy": valve_accuracy.accuracy_figures,
+    "ch3_chart": valve_accuracy.chart_contours,
+    "ch5_robustness": bulk_modulus_robustness.trajectory_error_nominal,
+}
 
 
 def _label(ds, name: str) -> str:
@@ -81,9 +93,8 @@ def _fmt(value, unit) -> str:
 
 
 def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
-    """All figures a configuration asks for, written to ``out_dir``."""
-    from ..config import axis_value
-
+    """All figures of a configuration, written to ``out_dir``: its ``[[outputs.figures]]``,
+    then those of its analyses."""
     spec = loaded.spec
     paths = []
     for fig_cfg in loaded.config.outputs.figures:
@@ -92,4 +103,7 @@ def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
         else:
             select = {k: axis_value(spec, k, v) for k, v in fig_cfg.select.items()}
             paths += trace_figure(ds, fig_cfg, out_dir, select, [m.name for m in spec.models])
+    for name in spec.analyses:
+        if name in ANALYSIS_FIGURES:
+            paths += ANALYSIS_FIGURES[name](ds, out_dir)
     return paths

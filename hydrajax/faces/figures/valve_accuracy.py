@@ -8,15 +8,36 @@
   an underlapped valve at several load pressures (thesis Figs. 2.8, 2.9);
 * :func:`chart_contours` — e_∞ over (f/f_h, ζ_h) for each lap ratio with the
   bound drawn, and the frequency limit over (ζ_h, ε/L).
+
+:func:`accuracy_figures` and :func:`chart_contours` are the figures of the
+``ch3_accuracy`` and ``ch3_chart`` analyses.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 
+from ...components import PiecewiseLinearValve, Supply
+from ...workflows.valve_accuracy import AccuracyChart
 from ._plot import pyplot, save
+
+#: The frequency of the typical-response figure [Hz] (thesis Figs. 3.3, 3.5).
+TYPICAL_FREQUENCY = 75.0
+
+
+def accuracy_figures(ds, out_dir: Path) -> list[Path]:
+    """The figures of the ``ch3_accuracy`` analysis: the typical response at 75 Hz on
+    the reference set (the first ``set``), the errors against frequency and the flow
+    against spool position."""
+    fh = float(ds["natural_frequency"].isel(lap=0, f_over_fh=0).sel(set=str(ds["set"].values[0])))
+    paths = typical_response(ds, out_dir, f_over_fh=TYPICAL_FREQUENCY / fh,
+                             stem="fig3_3_3_5_typical_response_75Hz")
+    paths += errors_vs_frequency(ds, out_dir, stem="fig3_4_3_6_errors")
+    paths += flow_vs_spool(out_dir, stem="fig2_8_2_9_flow_vs_spool")
+    return paths
 
 
 def typical_response(ds, out_dir: Path, *, f_over_fh: float, set_label: str | None = None,
@@ -79,10 +100,6 @@ def errors_vs_frequency(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "
 def flow_vs_spool(out_dir: Path, *, flow_coefficient=10e-6, spool_stroke=10e-3, lap_ratio=0.1,
                   supply_pressure=1.6e7, return_pressure=3.7e5, stem="flow_vs_spool") -> list[Path]:
     """Q_L(x_v) of eq. (2.12) at P_L/(P_S − P_R) = −0.5, 0, 0.5 (thesis Figs. 2.8, 2.9)."""
-    import jax.numpy as jnp
-
-    from ..components import PiecewiseLinearValve, Supply
-
     plt = pyplot()
     supply = Supply(supply_pressure, return_pressure)
     dp = supply_pressure - return_pressure
@@ -106,8 +123,6 @@ def flow_vs_spool(out_dir: Path, *, flow_coefficient=10e-6, spool_stroke=10e-3, 
 
 
 def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accuracy_chart") -> list[Path]:
-    from ...workflows.valve_accuracy import AccuracyChart
-
     plt = pyplot()
     chart = AccuracyChart.from_dataset(ds)
     n = len(chart.lap_ratio)

@@ -4,16 +4,18 @@
   :func:`system`, the closed loop at a given β;
 * :mod:`.tracking` — errors, the stability verdict and the β bisection over the
   metric window;
-* :mod:`.study` — the robustness study (:func:`robustness_study`) and the one
+* :mod:`.study` — the robustness study (:func:`robustness_study`), the one
+  computation of its headline numbers (:func:`robustness_summary`) and the one
   definition of a robust β (:func:`sweep_summary`);
-* :mod:`.models`, :mod:`.metrics` — the sweep builders (``ch5_*``) and metric kinds
-  (``last_period_max_abs``, ``growth_per_period``) this study registers with the
-  sweep engine.
+* :mod:`.models`, :mod:`.metrics`, :mod:`.analysis` — the sweep builders (``ch5_*``),
+  metric kinds (``last_period_max_abs``, ``growth_per_period``) and the analysis
+  ``ch5_robustness`` this study registers with the sweep engine.
 
 See ``docs/controller.md``.
 """
 
-from . import metrics as metrics, models as models, tracking as tracking  # register with the engine
+# register the builders, metric kinds and the analysis with the sweep engine
+from . import analysis as analysis, metrics as metrics, models as models, tracking as tracking
 from .loop import (
     AREA as AREA,
     COMMAND_LIMIT as COMMAND_LIMIT,
@@ -54,6 +56,7 @@ from .loop import (
 from .study import (
     ERROR_BOUND as ERROR_BOUND,
     GRIDS as GRIDS,
+    ROBUST_DEFINITION as ROBUST_DEFINITION,
     drifting_beta_run as drifting_beta_run,
     drifting_bulk_modulus as drifting_bulk_modulus,
     feasibility_margins as feasibility_margins,
@@ -62,6 +65,7 @@ from .study import (
     marginal_ratio as marginal_ratio,
     max_error_of_gains as max_error_of_gains,
     robustness_study as robustness_study,
+    robustness_summary as robustness_summary,
     runner as runner,
     saturation_report as saturation_report,
     sweep_summary as sweep_summary,

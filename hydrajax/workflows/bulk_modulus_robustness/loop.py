@@ -176,19 +176,14 @@ def _start_derivatives(ref):
     return time_derivatives(ref, 0.0, 2)
 
 
-#: (x_d, ẋ_d, ẍ_d) at t = 0 by reference signal, kept with the signal itself
-_START: dict[int, tuple] = {}
-
-
 def initial_state(ref, supply=None, areas=(AREA, AREA)):
-    """(x_p, ẋ_p, (P_1, P_2)) on the reference at t = 0: F(0) = F_d(0)."""
-    hit = _START.get(id(ref))
-    if hit is not None and hit[0] is ref:
-        xd, vd, ad = hit[1]
-    else:
-        with jax.ensure_compile_time_eval():  # the reference is data, even under jit
-            xd, vd, ad = (float(v) for v in _start_derivatives(ref))
-        _START[id(ref)] = (ref, (xd, vd, ad))
+    """(x_p, ẋ_p, (P_1, P_2)) on the reference at t = 0: F(0) = F_d(0).
+
+    Python floats, also when called while tracing (a sweep builder under ``jit``):
+    the reference is data, its derivatives at t = 0 are evaluated at once (one
+    compiled call, ≈ 0.5 ms)."""
+    with jax.ensure_compile_time_eval():
+        xd, vd, ad = (float(v) for v in _start_derivatives(ref))
     force = MASS * ad + DAMPING * vd + STIFFNESS * xd
     ps, pr = SUPPLY_PRESSURE, RETURN_PRESSURE
     a1, a2 = areas

@@ -16,6 +16,8 @@ sensitivities, k_p, k_v and K. Each system reports ``tracking_error`` and
 
 from __future__ import annotations
 
+import numpy as np
+
 from ...systems.tracking_loop import TrackingLoop
 from ..sweep.models import REQUIRED, AbstractModelBuilder, ParamSpec, register_model
 from . import loop
@@ -50,8 +52,6 @@ class _Chapter5Family(AbstractModelBuilder):
                                "β/β_nom (β_nom = 6.9e8 Pa)")}
 
     def cost_hint(self, p):
-        import numpy as np
-
         return np.asarray(p["cylinder.bulk_modulus"], float)  # steps grow with β
 
     def _controller(self, ref, p):

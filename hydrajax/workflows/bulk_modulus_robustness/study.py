@@ -1,7 +1,9 @@
 """The bulk-modulus robustness study (thesis Section 5.5 and past it): β sweeps of
 the closed loops of :mod:`.loop`, their stability verdicts and robust ranges, the
 marginal β by bisection, a drifting β, a leaking valve and the feasibility margins.
-The metrics and verdicts are those of :mod:`.tracking`."""
+The metrics and verdicts are those of :mod:`.tracking`; :func:`robustness_summary` is
+the one computation of the headline numbers, for the study's own sweeps and for a
+``hydrajax run`` dataset (:mod:`.analysis`)."""
 
 from __future__ import annotations
 
@@ -109,9 +111,8 @@ def saturation_report(ratios, saturation_fraction, status):
 
 
 def sweep_summary(ratios, results):
-    """Verdicts, robust ranges and saturation of one trajectory's β sweep — the one
-    definition used by :func:`robustness_study` and by the ``ch5_robustness`` analysis
-    of ``hydrajax run``.
+    """Verdicts, robust ranges and saturation of one trajectory's β sweep (the part of
+    :func:`robustness_summary` that needs no solve).
 
     Args:
         ratios: β/β_nom of the grid, increasing, shape (n,).
@@ -155,51 +156,113 @@ def marginal_ratio(run, bracket, rtol=1e-3):
                                             hi / NOMINAL_BULK_MODULUS]}
 
 
+#: What "robust" means in a summary (:func:`sweep_summary`).
+ROBUST_DEFINITION = (f"stable (no divergence, growth < 0, spool inside ±L over the window) "
+                     f"and max error over the window <= {ERROR_BOUND:g} m")
+_SP = "singular_perturbation"
+
+
+def robustness_summary(ratios, results, trajectory: str, controller_gains=None,
+                       settings=SETTINGS, bisection_rtol=1e-3) -> dict:
+    """The Section 5.5 headline numbers of one trajectory's β sweep — the one computation
+    behind :func:`robustness_study` and the ``ch5_robustness`` analysis of ``hydrajax run``.
+
+    From the arrays (no solve): each controller's verdicts, robust range and spool
+    saturation (:func:`sweep_summary`), the errors at the grid point nearest β_nom, and
+    the grid points bracketing the SP loop's stability boundary
+    (:func:`marginal_bracket`); the Routh–Hurwitz boundary of the cancelled loop in
+    closed form. On the sine, with the Section 5.5 gains, by extra solves of the SP loop
+    (:func:`runner`): the errors exactly at β_nom and the marginal β by bisection inside
+    the grid bracket (:func:`marginal_ratio`).
+
+    Args:
+        ratios: β/β_nom of the grid, increasing, shape (n,).
+        results: {controller: {"status", "growth_rate" (σ per any time unit: only its
+            sign is read), "max_error" [m], "ss_error" [m], "saturation_fraction" [-]}},
+            arrays of shape (n,) over the metric window; ``saturation_fraction`` None
+            where it was not measured (the verdicts then ignore saturation; a note says so).
+        trajectory: ``"sine"`` or ``"spline"``, the reference of the runs.
+        controller_gains: (k_p [1/s²], k_v [1/s], K [m²/(N·s)]) of the SP loop of the runs
+            (default: Section 5.5's, :func:`~.loop.gains` and :data:`~.loop.FORCE_GAIN`);
+            other gains get the closed-form boundary and no extra solves.
+        settings, bisection_rtol: solver settings and relative bracket width of the
+            extra solves.
+    Returns a dict of plain numbers (JSON-ready): ``trajectory``, ``robust_definition``,
+    ``robust_range_by_controller``, ``saturation``, [``note_saturation``],
+    ``errors_near_nominal``, ``beta_marginal_ratio_analytic``; with the SP loop also
+    ``robust_range``, ``beta_marginal_grid_bracket_ratio`` and either ``note`` (other
+    gains, or the spline) or ``max_error_nominal``, ``ss_error_nominal`` [m],
+    ``beta_marginal_ratio`` (None without a bracket), ``beta_marginal_bracket_ratio``."""
+    ratios = np.asarray(ratios, float)
+    unmeasured = [c for c, r in results.items() if r.get("saturation_fraction") is None]
+    measured = {c: r if c not in unmeasured else
+                {**r, "saturation_fraction": np.zeros(np.shape(r["max_error"]))}
+                for c, r in results.items()}
+    s = sweep_summary(ratios, measured)
+    out = {"trajectory": trajectory,
+           "robust_definition": ROBUST_DEFINITION,
+           "robust_range_by_controller": s["robust_range_by_controller"],
+           "saturation": s["saturation"]}
+    if unmeasured:
+        out["note_saturation"] = ("no saturation measured for " + ", ".join(unmeasured)
+                                  + ": their verdicts ignore spool saturation")
+    i_nom = int(np.argmin(np.abs(np.log(ratios))))
+    out["errors_near_nominal"] = {
+        "beta_ratio": float(ratios[i_nom]),
+        **{c: {"max_error": float(r["max_error"][i_nom]), "ss_error": float(r["ss_error"][i_nom])}
+           for c, r in results.items()}}
+    section_5_5 = (*gains(), FORCE_GAIN)
+    kp, kv, force_gain = section_5_5 if controller_gains is None else controller_gains
+    _, beta_star = routh_hurwitz_boundary(MASS, DAMPING, STIFFNESS, kp, kv, force_gain)
+    out["beta_marginal_ratio_analytic"] = float(beta_star) / NOMINAL_BULK_MODULUS
+    if _SP not in results:
+        return out
+    out["robust_range"] = s["robust_range_by_controller"][_SP]
+    bracket = marginal_bracket(ratios, s["verdicts"][_SP])
+    out["beta_marginal_grid_bracket_ratio"] = None if bracket is None else list(bracket)
+    if not np.allclose([kp, kv, force_gain], section_5_5, rtol=1e-12):
+        out["note"] = ("controller gains differ from the Section 5.5 set: the bisection and "
+                       "the β_nom errors (extra solves at that set) are not computed")
+        return out
+    if trajectory != "sine":
+        out["note"] = ("the bisection and the exact β_nom errors are computed on the sine "
+                       "(sweeps/ch5_bulk_modulus.toml); here: the grid bracket and the "
+                       "nearest grid point")
+        return out
+    run = runner(trajectory, _SP, settings)
+    nominal = run(NOMINAL_BULK_MODULUS)
+    out["max_error_nominal"] = float(nominal["max_error"])
+    out["ss_error_nominal"] = float(nominal["ss_error"])
+    if bracket is None:
+        out["beta_marginal_ratio"] = None  # no unstable-to-stable crossing on the grid
+    else:
+        out.update(marginal_ratio(run, bracket, bisection_rtol))
+    return out
+
+
 def robustness_study(n_points: int = 200, ratio_range=(0.05, 10.0),
                      controllers=("singular_perturbation", "feedback_linearising", "pid"),
                      trajectories=("sine", "spline"), bisection_rtol=1e-3, settings=SETTINGS):
     """β sweeps, marginal stability and robust ranges of Section 5.5 (and past it).
 
-    Returns (summary dict of plain Python numbers, sweeps dict
-    {(controller, trajectory): arrays}). Summary keys: ``beta_marginal_ratio``,
-    ``beta_marginal_bracket_ratio`` (bisection on the sine verdict of the SP loop, to
-    ``bisection_rtol``, inside the grid's bracket), ``beta_marginal_ratio_analytic``
-    (Routh–Hurwitz), ``robust_range`` (SP, sine), ``robust_range_by_controller``
-    {controller: {trajectory: [lo, hi]}}, ``saturation`` {controller: {trajectory:
-    :func:`saturation_report`}}, ``max_error_nominal``, ``ss_error_nominal`` [m] (SP,
-    sine, β = β_nom). Metrics are over the metric window of :data:`GRIDS`, as in
-    ``hydrajax run sweeps/ch5_*.toml``; :func:`sweep_summary` defines "robust"."""
+    Runs every controller over ``n_points`` log-spaced β/β_nom in ``ratio_range`` on
+    each trajectory (metrics over the metric window of :data:`GRIDS`, as in
+    ``hydrajax run sweeps/ch5_*.toml``), then :func:`robustness_summary` per trajectory.
+    Returns (summaries {trajectory: :func:`robustness_summary` dict — the entries the
+    ``ch5_robustness`` analysis adds to ``summary.json``}, sweeps
+    {(controller, trajectory): arrays of :func:`~.tracking.tracking_metrics` over β,
+    with ``beta`` [Pa] and ``ratio``})."""
     ratios = np.geomspace(ratio_range[0], ratio_range[1], n_points)
-    sweeps = {}
-    summary = {"robust_range_by_controller": {}, "saturation": {}}
-    runners = {}
+    sweeps, summaries = {}, {}
     for traj in trajectories:
         results = {}
         for ctrl in controllers:
-            runners[(ctrl, traj)] = run = runner(traj, ctrl, settings)
-            out = tracking.beta_sweep(run, ratios * NOMINAL_BULK_MODULUS)
+            out = tracking.beta_sweep(runner(traj, ctrl, settings), ratios * NOMINAL_BULK_MODULUS)
             out["ratio"] = ratios
             sweeps[(ctrl, traj)] = results[ctrl] = out
-        s = sweep_summary(ratios, results)
-        for ctrl in controllers:
-            sweeps[(ctrl, traj)]["verdict"] = s["verdicts"][ctrl]
-            summary["robust_range_by_controller"].setdefault(ctrl, {})[traj] = \
-                s["robust_range_by_controller"][ctrl]
-            summary["saturation"].setdefault(ctrl, {})[traj] = s["saturation"][ctrl]
-    kp, kv = gains()
-    _, beta_star = routh_hurwitz_boundary(MASS, DAMPING, STIFFNESS, kp, kv, FORCE_GAIN)
-    summary["beta_marginal_ratio_analytic"] = float(beta_star) / NOMINAL_BULK_MODULUS
-    key = ("singular_perturbation", "sine")
-    if key in sweeps:
-        run = runners[key]
-        bracket = marginal_bracket(ratios, sweeps[key]["verdict"])
-        if bracket is not None:
-            summary.update(marginal_ratio(run, bracket, bisection_rtol))
-        summary["robust_range"] = summary["robust_range_by_controller"][key[0]]["sine"]
-        nominal = run(jnp.asarray(NOMINAL_BULK_MODULUS))
-        summary["max_error_nominal"] = float(nominal["max_error"])
-        summary["ss_error_nominal"] = float(nominal["ss_error"])
-    return summary, sweeps
+        summaries[traj] = robustness_summary(ratios, results, traj, settings=settings,
+                                             bisection_rtol=bisection_rtol)
+    return summaries, sweeps
 
 
 def max_error_of_gains(gain_vector, trajectory: str = "sine", bulk_modulus=NOMINAL_BULK_MODULUS,

@@ -8,10 +8,17 @@ Python API::
     outcome = run_sweep(plan, "results/name")                # dataset + summary
 
 ``spec`` is a :class:`SweepSpec` (SI units throughout); the ``hydrajax run``
-command builds one from a TOML file.
+command builds one from a TOML file. Studies register their model builders
+(:mod:`.models`), metric kinds (:mod:`.metrics`) and analyses (:mod:`.analyses`,
+extra ``summary.json`` entries) from their own packages.
 """
 
-from . import metrics as metrics, models as models
+from . import analyses as analyses, metrics as metrics, models as models
+from .analyses import (
+    analysis_names as analysis_names,
+    apply_analyses as apply_analyses,
+    register_analysis as register_analysis,
+)
 from .engine import (
     SweepOutcome as SweepOutcome,
     SweepPlan as SweepPlan,

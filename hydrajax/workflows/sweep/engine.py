@@ -11,13 +11,20 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import diffrax
+import equinox
 import jax
 import jax.numpy as jnp
 import numpy as np
+import xarray as xr
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ... import __version__
 from ..._checks import ParameterError
+from ...io.json_files import write_json
 from ...kernel import Status
 from ...kernel.status import describe as describe_status
+from .analyses import ANALYSES, apply_analyses
 from .grid import Grid, expand
 from .models import get_model
 from .scenario import (
@@ -44,11 +51,6 @@ MEMORY_OVERHEAD_FACTOR = 4.0
 
 def versions() -> dict[str, str]:
     """Versions that key the results (package and numerical stack)."""
-    import diffrax
-    import equinox
-
-    from ... import __version__
-
     return {"hydrajax": __version__, "jax": jax.__version__, "diffrax": diffrax.__version__,
             "equinox": equinox.__version__}
 
@@ -141,6 +143,10 @@ def validate(spec: SweepSpec, grid: Grid) -> None:
         except (ParameterError, ValueError) as err:
             raise SweepSpecError(f"models.{m.name}", f"parameters rejected by the model: {err}") from None
         names.add(m.name)
+    for i, name in enumerate(spec.analyses):
+        if name not in ANALYSES:
+            raise SweepSpecError(f"summary.analyses[{i}]", f"a registered analysis, one of: "
+                                                          f"{', '.join(ANALYSES.names())} (got {name!r})")
     for s in spec.sensitivities:
         for path in s.parameters:
             base = spec.parameters.get(path, grid.values.get(path))
@@ -203,8 +209,6 @@ def compile_plan(plan: SweepPlan) -> CompiledSweep:
     example = {p: jax.ShapeDtypeStruct((plan.chunk_size,), jnp.float64) for p in paths}
     start = time.perf_counter()
     if len(plan.devices) > 1:
-        from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
         mesh = Mesh(np.asarray(plan.devices), ("scenario",))
         spec = PartitionSpec("scenario")
         fn = jax.shard_map(fn, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
@@ -312,23 +316,26 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path | None = None, *,
     dataset = assemble(plan, raw, digest)
     summary = make_summary(plan, dataset, digest, compiled, run_seconds,
                            time.perf_counter() - t_start, computed, resumed, scenarios_done)
+    return finish(plan, dataset, summary, out_dir)
+
+
+def finish(plan: SweepPlan, dataset, summary: dict, out_dir: Path | None) -> SweepOutcome:
+    """The last step of every backend: with ``out_dir``, write ``results.zarr`` and
+    ``summary.json`` (strict JSON); then apply the spec's analyses (:mod:`.analyses`)
+    to ``dataset``, merge their entries into ``summary`` and rewrite ``summary.json``
+    (a failing analysis leaves the engine's summary in place)."""
     if out_dir is not None:
         write_results(out_dir, dataset)
-        text = json.dumps(summary, indent=1, default=_json_default, ensure_ascii=False)
-        (out_dir / "summary.json").write_text(text + "\n")
+        write_json(Path(out_dir) / "summary.json", summary)
+    if plan.spec.analyses:
+        summary = apply_analyses(plan.spec.analyses, dataset, summary)
+        if out_dir is not None:
+            write_json(Path(out_dir) / "summary.json", summary)
     return SweepOutcome(dataset, summary, out_dir)
-
-
-def _json_default(x):
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(type(x))
 
 
 def assemble(plan: SweepPlan, raw: dict, digest: str):
     """The labelled dataset from raw run-ordered arrays."""
-    import xarray as xr
-
     spec, grid = plan.spec, plan.grid
     n = grid.size
     info = variable_info(spec)

@@ -34,12 +34,13 @@ from .engine import (
     assemble,
     chunk_inputs,
     compile_plan,
+    finish,
     make_summary,
     plan_sweep,
     versions,
 )
 from .scenario import make_scenario_function, varying_paths
-from .store import WorkStore, write_results
+from .store import WorkStore
 
 _COMPILED: dict = {}  # per worker process: (digest, chunk size) -> CompiledSweep
 
@@ -117,8 +118,4 @@ def run_sweep_ray(plan: SweepPlan, out_dir: str | Path, *, max_retries: int = 3,
                            sum(min(plan.chunk_size, n - k * plan.chunk_size)
                                for k in range(plan.n_chunks) if k not in done))
     summary["backend"] = "ray"
-    write_results(out_dir, dataset)
-    import json
-
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1, ensure_ascii=False) + "\n")
-    return SweepOutcome(dataset, summary, out_dir)
+    return finish(plan, dataset, summary, out_dir)

@@ -141,6 +141,8 @@ class SweepSpec:
         traces: outputs whose last period is stored for every scenario and model.
         sensitivities: requested derivatives.
         headline: metrics summarised in ``summary.json``.
+        analyses: registered study analyses (:mod:`.analyses`) whose entries are added
+            to ``summary.json``; like ``headline``, not part of the digest.
         source: the configuration text (stored with the results).
     """
 
@@ -154,6 +156,7 @@ class SweepSpec:
     traces: tuple[str, ...] = ()
     sensitivities: tuple[SensitivitySpec, ...] = ()
     headline: tuple[str, ...] = ()
+    analyses: tuple[str, ...] = ()
     source: str = ""
 
     def canonical(self) -> dict:

@@ -6,12 +6,14 @@
 * :mod:`.analysis` — the numbers read from a finished sweep: the invariance of the
   error over the Table 3.1 sets, the errors at f_h/3, where e_∞ crosses a bound
   (:func:`accuracy_summary`), and the a-priori accuracy chart
-  (:class:`AccuracyChart`, :func:`query_chart`, :func:`chart_summary`).
+  (:class:`AccuracyChart`, :func:`query_chart`, :func:`chart_summary`);
+  ``accuracy_summary`` and ``chart_summary`` are the sweep analyses ``ch3_accuracy``
+  and ``ch3_chart`` this study registers with the engine.
 
 See ``docs/ch3_accuracy.md``.
 """
 
-from . import models as models  # registers ch3_full, ch3_simplified
+from . import analysis as analysis, models as models  # register ch3_* builders and analyses
 from .analysis import (
     PERIODICITY_WARNING as PERIODICITY_WARNING,
     THESIS_BOUND as THESIS_BOUND,

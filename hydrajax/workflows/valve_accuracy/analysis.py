@@ -4,6 +4,8 @@ e_∞ stays below a bound, and the a-priori accuracy chart of Section 3.5.
 
 Everything here reads a labelled sweep dataset (:func:`hydrajax.workflows.sweep.run_sweep`)
 and returns plain numbers, lists and dicts (JSON-ready); nothing is plotted.
+:func:`accuracy_summary` and :func:`chart_summary` are registered with the sweep engine
+as the analyses ``ch3_accuracy`` and ``ch3_chart`` (``[summary] analyses``).
 
 Conventions: the error variables are the sweep's metrics (``e_inf``, ``e_2`` with
 variable chamber volumes, ``e_inf_cv``, ``e_2_cv`` with constant volumes); a
@@ -18,6 +20,8 @@ import dataclasses
 import math
 
 import numpy as np
+
+from ..sweep.analyses import register_analysis
 
 #: The thesis's headline bound (Section 3.4): e_∞ < 10 % up to f_h/3.
 THESIS_BOUND = 0.10
@@ -115,6 +119,7 @@ def deviation_from_reference_set(ds, metric: str, set_dim: str = "set") -> dict:
 
 # --- the Chapter 3 summary -------------------------------------------------------
 
+@register_analysis("ch3_accuracy")
 def accuracy_summary(ds, *, reference_set: str | None = None, bound: float = THESIS_BOUND,
                 ratio: float = THESIS_RATIO, freq_dim: str = "f_over_fh", lap_dim: str = "lap",
                 set_dim: str = "set") -> dict:
@@ -297,6 +302,7 @@ def query_chart(chart: AccuracyChart, *, zeta: float, lap_ratio: float, bound: f
     return res
 
 
+@register_analysis("ch3_chart")
 def chart_summary(ds, bound: float = THESIS_BOUND) -> dict:
     """summary.json keys of the chart sweep: f/f_h at ``bound`` over (ζ_h, ε/L)."""
     chart = AccuracyChart.from_dataset(ds)
