@@ -9,6 +9,7 @@ import pytest
 
 from hydrajax.faces.cli import main
 from hydrajax.faces.config import ConfigError, load_config
+from hydrajax.faces.figures.sweep import ANALYSIS_FIGURES
 from hydrajax.workflows.sweep import SweepSpecError, analysis_names, expand, plan_sweep
 from hydrajax.workflows.sweep.metrics import metric_names
 from hydrajax.workflows.sweep.models import model_names
@@ -110,6 +111,7 @@ def test_unknown_analysis_is_refused_before_the_run(tmp_path, capsys):
     """The analyses are the registered ones (the studies register theirs); the CLI
     refuses an unknown name with exit 2, and the engine refuses it in a spec."""
     assert {"ch3_accuracy", "ch3_chart", "ch5_robustness"} <= set(analysis_names())
+    assert set(ANALYSIS_FIGURES) <= set(analysis_names())  # figures of registered analyses only
     path = variant(tmp_path, 'headline = ["q_rms"]', 'headline = ["q_rms"]\nanalyses = ["nope"]')
     assert main(["run", str(path), "--dry-run"]) == 2
     err = capsys.readouterr().err
