@@ -10,11 +10,21 @@ import hydrajax as hj
 from hydrajax.components.valves.servo import _opening
 from hydrajax.kernel import SolverSettings
 from hydrajax.systems.effect_plant import leakage_opening
+from hydrajax.systems.linear import hydraulic_natural_frequency
 from hydrajax.workflows.diagnosis import Rig
 from hydrajax.workflows.diagnosis.effects import STATIC_EFFECTS, SYSTEM_EFFECTS, system_effects
-from hydrajax.workflows.diagnosis.generator import SumOfSines, truth_plant
+from hydrajax.workflows.diagnosis.generator import (
+    SumOfSines,
+    excitation,
+    generate_seeds,
+    hydraulic_frequency,
+    truth_plant,
+)
 from hydrajax.workflows.diagnosis.static import StaticBenchModel, StaticCurve
+from hydrajax.workflows.diagnosis.time_series import baseline_parameters
+from hydrajax.workflows.effect_search import START_MARGIN, chi2_sf, strictly_inside
 from hydrajax.workflows.fitting import leakage as lk
+from hydrajax.workflows.fitting.parameters import ParameterSet
 
 RIG = Rig(PS=1e7, PR=0.0, alpha=2e-5, L=1e-3, A1=5e-4, A2=5e-4, V10=7e-5, V20=7e-5,
           stroke=0.2, beta=1e9, m=20.0, b=2000.0)
@@ -161,8 +171,6 @@ def test_every_effect_declares_bounds_around_its_off_value():
 def test_chi2_tail_matches_scipy():
     from scipy import stats
 
-    from hydrajax.workflows.diagnosis.core import chi2_sf
-
     for x, q in [(3.84, 1), (10.8, 1), (5.99, 2), (30.0, 3), (0.0, 1)]:
         assert chi2_sf(x, q) == pytest.approx(stats.chi2.sf(x, q), rel=1e-10, abs=1e-300)
 
@@ -183,9 +191,6 @@ def test_refit_start_from_one_step_estimate():
 
 
 def test_resonance_excitation_sits_below_the_hydraulic_frequency():
-    from hydrajax.systems.linear import hydraulic_natural_frequency
-    from hydrajax.workflows.diagnosis.generator import excitation, hydraulic_frequency
-
     # eq. (3.9) for the symmetric rig at mid-stroke: w_h = 2A sqrt(beta/(m V_t))
     wh = float(hydraulic_natural_frequency(RIG.A1, RIG.beta, RIG.m, RIG.V10 + RIG.V20))
     assert hydraulic_frequency(RIG) == pytest.approx(wh / (2 * np.pi), rel=1e-12)
@@ -195,8 +200,6 @@ def test_resonance_excitation_sits_below_the_hydraulic_frequency():
 
 
 def test_generate_seeds_share_the_excitation_and_differ_in_noise():
-    from hydrajax.workflows.diagnosis.generator import generate_seeds
-
     fast = SolverSettings("tsit5", 1e-6, 1e-8, 50_000)
     a, b = generate_seeds(RIG, "multisine", {}, [0, 1], duration=0.2, rate=250.0,
                           settings=fast)
@@ -210,10 +213,6 @@ def test_generate_seeds_share_the_excitation_and_differ_in_noise():
 def test_refit_starts_strictly_inside_the_bounds():
     # a calibrated value on its bound (load.b driven to its lower bound b/10 when the
     # baseline mimics an overlap) must not stop the refit: the start moves inside
-    from hydrajax.workflows.diagnosis.core import START_MARGIN, strictly_inside
-    from hydrajax.workflows.diagnosis.time_series import baseline_parameters
-    from hydrajax.workflows.fitting.parameters import ParameterSet
-
     plant = RIG.plant(CMD)
     pset = ParameterSet.resolve(plant, baseline_parameters(RIG, plant))
     theta = pset.read(plant)

@@ -7,7 +7,7 @@ pilot leakage 2e-6 m^3/s (0.032 GPM; real bench floor ≈ 0.17 GPM); noise 0.005
 import numpy as np
 import pytest
 
-from hydrajax.workflows.diagnosis.core import score_tests
+from hydrajax.workflows.effect_search import full_parameters, score_tests
 from hydrajax.workflows.diagnosis.generator import generate_bench_curves
 from hydrajax.workflows.diagnosis.static import (
     StaticBenchModel,
@@ -72,8 +72,6 @@ def test_score_statistic_against_finite_differences():
     base = fit(model, params, chans, DEFAULT_STATIC_FIT)
     effs = static_effects(curves, 0.025, ["pilot_leakage"])
     n = sum(c.x.size for c in curves.values())
-    from hydrajax.workflows.diagnosis.core import full_parameters
-
     full = ParameterSet.resolve(base.model, full_parameters(params, effs))
     (s,) = score_tests(base.model, full, np.arange(len(full)) < len(params), effs, chans, n)
 

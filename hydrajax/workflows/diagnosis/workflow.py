@@ -1,17 +1,19 @@
-"""The diagnosis loop: calibrate, locate, score, refit, choose, iterate.
+"""The diagnosis: calibrate, locate, then the effect search, and the answer.
 
     report = diagnose(model, base_params, effects, channels, masks, fit_settings, n_train)
 
 1. the baseline parameters are fitted (training rows only: held-out rows have weight 0);
-2. every remaining candidate gets a score test at strength 0 (:mod:`.core`);
-3. the ``refit_top`` candidates with the largest significant score are refitted
-   fully (baseline parameters and the effect's together);
-4. a candidate is *accepted* when its BIC falls by more than ``BIC_STRONG`` (10,
+2. the effect search (:func:`hydrajax.workflows.effect_search.search`) with known
+   noise: every remaining candidate gets a score test at strength 0, the
+   ``refit_top`` candidates with the largest significant score are refitted
+   fully (baseline parameters and the effect's together, from the score test's
+   one-step estimate and from the uncalibrated baseline), a candidate is
+   *accepted* when its BIC (χ² + p ln n) falls by more than ``BIC_STRONG`` (10,
    strong evidence) and the held-out χ² falls too; the accepted one with the
-   lowest BIC is added. Candidates within ``BIC_STRONG`` of it are reported as
-   ``alternatives`` (the data cannot separate them strongly);
-5. repeat on the augmented model until no candidate is significant;
-6. an effect added early whose strengths end within ``PRUNE_SE`` (3) standard
+   lowest BIC is added and candidates within ``BIC_STRONG`` of it are reported
+   as ``alternatives`` (the data cannot separate them strongly); repeated on the
+   augmented model until no candidate is significant;
+3. an effect added early whose strengths end within ``PRUNE_SE`` (3) standard
    errors of the off value in the final fit is made redundant by later ones: it
    is listed in ``pruned``, not in ``effects`` (it stays in the final model at its
    insignificant value).
@@ -33,10 +35,20 @@ import dataclasses
 
 import numpy as np
 
-from .core import (BIC_STRONG, SCORE_LEVEL, bic, effect_columns, evaluate, free_parameters,
-                   full_parameters, refit_with, score_tests)
+from ..effect_search import (
+    SCORE_LEVEL,
+    SearchOptions,
+    evaluate,
+    free_parameters,
+    full_parameters,
+    refit_each,
+    search,
+)
 from ..fitting import fit
 from ..fitting.parameters import ParameterSet
+
+#: Strong evidence on the Kass–Raftery scale: BIC must fall by more than this.
+BIC_STRONG = 10.0
 
 #: Step budget of a candidate's refit (each of its starts). A start in the wrong
 #: basin (a baseline that absorbed a spool lag into β and b) drives the strength
@@ -55,9 +67,38 @@ def _params_report(result):
             for k, v in d["parameters"].items()}
 
 
+def _progress(say):
+    """Log lines of the search: the round's scores, then each refit."""
+    def watch(stage, rnd):
+        if stage == "scored":
+            say(f"round {rnd.number}: scores " + ", ".join(
+                f"{s['effect']} {s['score_scaled']:.3g} (p={s['p_value']:.2g})"
+                for s in rnd.scores))
+            return
+        for name, c in rnd.refits.items():
+            note = "" if bool(c.fit.converged) else \
+                f" (not converged in {int(c.fit.num_steps)} steps)"
+            say(f"  refit {name}: dBIC {c.delta_bic:.4g}, held-out dchi2 "
+                f"{c.delta_chi2_heldout:.4g}, gap {c.evaluation.gap_heldout:.4g}{note}")
+    return watch
+
+
+def _ranking(rnd):
+    """The round's candidates, largest scaled score first, with their refits."""
+    rows = {s["effect"]: dict(s, round=rnd.number, refitted=False) for s in rnd.scores}
+    for name, c in rnd.refits.items():
+        rows[name].update(refitted=True, delta_bic=c.delta_bic,
+                          delta_chi2_heldout=c.delta_chi2_heldout,
+                          converged=bool(c.fit.converged),
+                          gap_heldout=c.evaluation.gap_heldout,
+                          estimates=dict(zip(c.fit.names,
+                                             np.asarray(c.fit.estimates).tolist())))
+    return sorted(rows.values(), key=lambda r: -r["score_scaled"])
+
+
 def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train, *,
              library=None, refit_top=2, max_effects=3, locate=None, log=None, use_prior=True):
-    """Run the loop (module doc). ``locate(model) -> findings`` describes the residuals.
+    """Run the diagnosis (module doc). ``locate(model) -> findings`` describes the residuals.
 
     Returns a dict: ``effect``, ``effects``, ``ranking`` (per round, every
     candidate with its score statistic and, when refitted, ΔBIC and held-out
@@ -67,12 +108,14 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     fit), ``suspects``/``alternatives``, and ``models`` (baseline and final, for plots).
 
     ``library`` (default ``effects``) are the effects whose parameters the
-    score test carries (:func:`.core.full_parameters`; the candidates must be
-    among them, off in ``model``): diagnoses with the same library, baseline and
-    model structure share its compiled program whichever candidates they test.
+    score test carries (:func:`~hydrajax.workflows.effect_search.full_parameters`;
+    the candidates must be among them, off in ``model``): diagnoses with the
+    same library, baseline and model structure share its compiled program
+    whichever candidates they test.
 
     With ``use_prior`` every refit also starts from the uncalibrated values of
-    the baseline parameters in ``model`` (see :func:`.core.refit_with`)."""
+    the baseline parameters in ``model`` (see
+    :func:`~hydrajax.workflows.effect_search.refit_with`)."""
     say = log or (lambda *a: None)
     channels = tuple(channels)
     library = list(effects) if library is None else list(library)
@@ -91,77 +134,38 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     state = ("converged" if bool(base.converged) else
              f"not converged in {int(base.num_steps)} steps ({base.message.split('.')[0]})")
     say(f"baseline: {state}, reduced chi2 {float(base.reduced_chi2):.4g}")
-    current, current_fit = base.model, base
-    ev0 = evaluate(current, channels, masks)
-    where = locate(current) if locate is not None else []
-    remaining = list(effects)
-    added, ranking, suspects, alternatives = [], [], [], {}
-    verdict = None
-    for round_ in range(max_effects):
-        ev = evaluate(current, channels, masks)
-        scores = score_tests(current, pset, free, remaining, channels, n_train)
-        scores.sort(key=lambda s: -s["score_scaled"])
-        sig = [s for s in scores if s["p_value"] < SCORE_LEVEL]
-        say(f"round {round_ + 1}: scores " + ", ".join(
-            f"{s['effect']} {s['score_scaled']:.3g} (p={s['p_value']:.2g})" for s in scores))
-        rows = {s["effect"]: dict(s, round=round_ + 1, refitted=False) for s in scores}
-        if not sig:
-            ranking.append(list(rows.values()))
-            if round_ == 0:
-                verdict = "none"
-            break
-        refits = []
-        by_name = {e.name: e for e in remaining}
-        k_now = int(np.sum(free))
-        bic_now = bic(ev.chi2_train, k_now, n_train)
-        for s in sig[:refit_top]:
-            eff = by_name[s["effect"]]
-            r = refit_with(current, pset, free, eff, channels, refit_settings, start=s["one_step"],
-                           prior=prior if use_prior else None)
-            e2 = evaluate(r.model, channels, masks)
-            d_bic = bic(e2.chi2_train, k_now + len(eff.parameters), n_train) - bic_now
-            d_held = e2.chi2_heldout - ev.chi2_heldout
-            rows[eff.name].update(refitted=True, delta_bic=d_bic, delta_chi2_heldout=d_held,
-                                  converged=bool(r.converged),
-                                  gap_heldout=e2.gap_heldout,
-                                  estimates=dict(zip(r.names, np.asarray(r.estimates).tolist())))
-            note = "" if bool(r.converged) else f" (not converged in {int(r.num_steps)} steps)"
-            say(f"  refit {eff.name}: dBIC {d_bic:.4g}, held-out dchi2 {d_held:.4g}, "
-                f"gap {e2.gap_heldout:.4g}{note}")
-            refits.append((d_bic, d_held, eff, r))
-        ranking.append(sorted(rows.values(), key=lambda r: -r["score_scaled"]))
-        ok = [x for x in refits if x[0] < -BIC_STRONG and x[1] < 0]
-        if not ok:
-            if round_ == 0:
-                verdict = "cannot tell"
-                suspects = [s["effect"] for s in sig]
-            break
-        ok.sort(key=lambda x: x[0])
-        d_bic, _, eff, r = ok[0]
-        alternatives[eff.name] = [x[2].name for x in ok[1:] if x[0] - d_bic < BIC_STRONG]
-        added.append(eff.name)
-        free[effect_columns(pset, eff)] = True
-        current, current_fit = r.model, r
-        remaining = [e for e in remaining if e.name != eff.name]
-        if not remaining:
-            break
+    ev0 = evaluate(base.model, channels, masks)
+    where = locate(base.model) if locate is not None else []
+    options = SearchOptions(noise="known", bic_threshold=BIC_STRONG, refit="significant",
+                            refit_top=refit_top, score_level=SCORE_LEVEL,
+                            max_effects=max_effects)
+    found = search(base.model, pset, free, effects, channels, masks, n_train,
+                   refit_each(channels, refit_settings, prior=prior if use_prior else None),
+                   options, watch=_progress(say))
+    verdict, suspects = None, []
+    if found.rounds and found.rounds[0].added is None:
+        first = found.rounds[0]
+        verdict = "cannot tell" if first.significant else "none"
+        suspects = list(first.significant)
+    alternatives = {r.added: r.alternatives for r in found.rounds if r.added is not None}
+    current, current_fit = found.model, found.fit if found.added else base
     ev_end = evaluate(current, channels, masks)
     # backward check: an effect added early may be made redundant by later ones
     # (its strengths end within PRUNE_SE standard errors of the off value)
     final = _params_report(current_fit)
     by_all = {e.name: e for e in effects}
     pruned = []
-    for name in added:
+    for name in found.added:
         tested = [p for p in by_all[name].parameters if p.score]
         if all(abs(final[f"{name}.{p.name}"]["value"] - p.off)
                < PRUNE_SE * final[f"{name}.{p.name}"]["standard_error"] for p in tested):
             pruned.append(name)
-    kept = [a for a in added if a not in pruned]
+    kept = [a for a in found.added if a not in pruned]
     return {
         "effect": verdict if verdict is not None else (kept[0] if kept else "none"),
         "effects": kept,
         "pruned": pruned,
-        "ranking": ranking,
+        "ranking": [_ranking(r) for r in found.rounds],
         "gap_before": ev0.gap_heldout,
         "gap_after": ev_end.gap_heldout,
         "gap_train_before": ev0.gap_train,

@@ -1,11 +1,13 @@
 """The effect library: one module per candidate effect (names are part of the interface).
 
-Each module's ``make(...)`` returns an :class:`Effect` that declares its
+Each module's ``make(...)`` returns an effect-search
+:class:`~hydrajax.workflows.effect_search.Effect` that declares its
 parameters, their "off" value (the exact baseline), bounds and scaling.
 System effects take the :class:`~hydrajax.workflows.diagnosis.rig.Rig`;
 static-curve effects take a data scale.
 """
 
+from ...effect_search import Effect as Effect, EffectParameter as EffectParameter
 from . import (
     coulomb_friction,
     cylinder_leakage,
@@ -17,7 +19,6 @@ from . import (
     valve_lap,
     valve_leakage,
 )
-from .base import Effect as Effect, EffectParameter as EffectParameter
 
 SYSTEM_EFFECTS = {
     "valve_leakage": valve_leakage.make,

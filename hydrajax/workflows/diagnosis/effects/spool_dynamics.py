@@ -7,7 +7,7 @@ starting from τ = 1 ms when the one-step estimate is not positive (a start near
 
 import dataclasses
 
-from .base import Effect, EffectParameter
+from ...effect_search import Effect, EffectParameter
 
 
 def _lag_as_state(model):
@@ -15,7 +15,6 @@ def _lag_as_state(model):
 
 
 def make(rig):
-    return Effect("spool_dynamics", "system",
-                  "first-order spool lag tau dx_s/dt = x_cmd - x_s",
+    return Effect("spool_dynamics", "first-order spool lag tau dx_s/dt = x_cmd - x_s",
                   (EffectParameter("tau", "spool_time_constant", 0.0, 0.0, 0.5, 1e-3, "s",
                                    1e-3),), refit_variant=_lag_as_state)

@@ -3,12 +3,12 @@
 Every land gains the opening x_0²/(x_0 + k·max(−z, 0)); the leakage gain k is
 fitted with x_0 (its start is the rig's ``leakage_gain``)."""
 
-from .base import Effect, EffectParameter
+from ...effect_search import Effect, EffectParameter
 
 
 def make(rig):
     L = rig.L
-    return Effect("valve_leakage", "system",
+    return Effect("valve_leakage",
                   "Chapter 4 land leakage x_0²/(x_0 + k|z|) around null (eqs. 4.4-4.5)",
                   (EffectParameter("x0", "null_opening", 0.0, 0.0, 0.5 * L, 0.02 * L, "m",
                                    0.01 * L),

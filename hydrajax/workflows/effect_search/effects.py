@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ...fitting import FitParameter
+import jax.numpy as jnp
 
-KINDS = ("system", "static")
+from ..fitting import FitParameter
+from ..fitting.parameters import ParameterSet
 
 
 @dataclasses.dataclass(frozen=True)
@@ -20,7 +21,7 @@ class EffectParameter:
         off: the value at which the effect vanishes exactly (strength 0), in ``unit``.
         lower, upper: bounds in ``unit`` (``None`` = unbounded).
         typical: scale of the parameter for the fit and the score test [unit] (> 0).
-        unit: SI unit.
+        unit: unit of the value (SI where the model has units).
         start: starting value of a full refit when no one-step estimate is available.
         score: the parameter is a strength tested by the score test at ``off``
             (``False`` for shape parameters that matter only once the strength is
@@ -38,8 +39,15 @@ class EffectParameter:
     score: bool = True
 
     def fit_parameter(self, prefix: str) -> FitParameter:
+        """The parameter as a linearly scaled :class:`FitParameter` named ``prefix.name``."""
         return FitParameter(f"{prefix}.{self.name}", self.target, self.lower, self.upper,
                             "linear", self.unit, self.typical)
+
+    def leaves_through_off(self, value: float) -> bool:
+        """``value`` lies beyond the bound that the off value sits on (the wrong side of a
+        one-sided parameter, e.g. a negative delay)."""
+        return ((self.off == self.lower and value < self.lower)
+                or (self.off == self.upper and value > self.upper))
 
     def refit_start(self, estimate) -> float:
         """The start of a full refit from the score test's one-step estimate.
@@ -68,8 +76,7 @@ class Effect:
     """A named augmentation.
 
     Attributes:
-        name: the interface name (``"valve_leakage"`` …).
-        kind: ``"system"`` (valve–cylinder–load time series) or ``"static"`` (bench curves).
+        name: the interface name (``"valve_leakage"``, ``"input_delay"`` …).
         description: one line, for reports.
         parameters: the :class:`EffectParameter` tuple.
         refit_variant: optional ``model -> model`` applied before a full refit
@@ -77,38 +84,21 @@ class Effect:
     """
 
     name: str
-    kind: str
     description: str
     parameters: tuple
     refit_variant: object = None
 
-    def fit_parameters(self):
+    def fit_parameters(self) -> list[FitParameter]:
+        """One :class:`FitParameter` per parameter, named ``effect.parameter``."""
         return [p.fit_parameter(self.name) for p in self.parameters]
 
     def switched_off(self, model):
         """``model`` with the effect at its off value (the exact baseline)."""
-        for p in self.parameters:
-            model = _set(model, p.target, p.off)
-        return model
+        return self.with_values(model, [p.off for p in self.parameters])
 
     def with_values(self, model, values):
+        """``model`` with the effect's parameters set to ``values`` (in order)."""
         for p, v in zip(self.parameters, values):
-            model = _set(model, p.target, v)
+            pset = ParameterSet.resolve(model, [FitParameter(p.name, p.target)])
+            model = pset.insert(model, jnp.asarray([v], float))
         return model
-
-
-def _set(model, path, value):
-    import jax.numpy as jnp
-
-    from ...fitting.parameters import ParameterSet
-
-    pset = ParameterSet.resolve(model, [FitParameter("_", path)])
-    return pset.insert(model, jnp.asarray([value], float))
-
-
-def tree_set(model, path, value):
-    """Write ``value`` at ``path`` in an equinox model (helper for variants)."""
-    return _set(model, path, value)
-
-
-__all__ = ["Effect", "EffectParameter", "KINDS", "tree_set"]

@@ -1,0 +1,68 @@
+"""Misfit of a model on the training and held-out rows, and the information criterion."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+#: How the noise level enters the BIC (see :func:`bic`).
+NOISE_MODES = ("known", "estimated")
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """χ² and normalised rms of a model on the training and held-out rows."""
+
+    chi2_train: float
+    chi2_heldout: float
+    n_train: int
+    n_heldout: int
+    gap_train: float
+    gap_heldout: float
+    channel_gap_heldout: dict
+
+
+def evaluate(model, channels, masks) -> Evaluation:
+    """Noise-normalised misfit: gap = √(mean((prediction − observed)/σ)²) per segment.
+
+    ``masks`` mark each channel's held-out rows (True). A gap of 1 is the noise
+    floor (residuals as large as the stated noise); with σ = 1 the gaps are rms
+    errors in the data's unit. A two-dimensional channel whose name lists its
+    columns separated by commas (``"x_p,P_1,P_2"``) is reported per column."""
+    chi_t = chi_h = 0.0
+    n_t = n_h = 0
+    per = {}
+    for c, held in zip(channels, masks):
+        z = np.asarray(c.raw_residuals(model) / c.sigma)
+        z = np.where(np.isfinite(z), z, 1e6)
+        held = np.broadcast_to(np.asarray(held, bool), z.shape)
+        chi_t += float(np.sum(z[~held] ** 2))
+        chi_h += float(np.sum(z[held] ** 2))
+        n_t += int(np.sum(~held))
+        n_h += int(np.sum(held))
+        if z.ndim == 2 and getattr(c, "unit", "") and "," in c.name:
+            names = c.name.split(",")
+            for k, nm in enumerate(names):
+                hk = held[:, k]
+                per[nm] = float(np.sqrt(np.mean(z[hk, k] ** 2))) if np.any(hk) else float("nan")
+        else:
+            per[c.name] = float(np.sqrt(np.mean(z[held] ** 2))) if np.any(held) else float("nan")
+    return Evaluation(chi_t, chi_h, n_t, n_h, math.sqrt(chi_t / max(n_t, 1)),
+                      math.sqrt(chi_h / max(n_h, 1)), per)
+
+
+def bic(chi2, n_params, n, noise="known"):
+    """Bayesian information criterion of a least-squares fit with ``n_params``
+    parameters to ``n`` residuals of sum of squares ``chi2``.
+
+    * ``noise="known"`` (σ is the noise level): χ² + p ln n;
+    * ``noise="estimated"`` (σ² estimated as χ²/n): n ln(χ²/n) + p ln n.
+    """
+    n = max(n, 2)
+    if noise == "known":
+        return chi2 + n_params * math.log(n)
+    if noise == "estimated":
+        return n * math.log(chi2 / n) + n_params * math.log(n)
+    raise ValueError(f"bic: noise={noise!r}; expected one of {NOISE_MODES}")

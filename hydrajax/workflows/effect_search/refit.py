@@ -1,0 +1,105 @@
+"""Full refits of a model with one candidate effect added.
+
+A refit strategy is a callable
+
+    refit(model, pset, free, candidates) -> list[Refit]
+
+with ``candidates`` the ``(effect, score_row)`` pairs of a round (``score_row``
+from :func:`~.score.score_tests`, ``None`` for an effect without a score
+parameter). :func:`refit_each` fits every candidate on its own (one compiled
+program per free subset); a caller can pass its own, e.g. every candidate of a
+round in one vmapped least-squares call.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..fitting import FitResult, fit
+from ..fitting.parameters import ParameterSet
+from .effects import Effect
+from .score import effect_columns, free_parameters
+
+#: Relative margin (of a parameter's typical value) by which a start is moved off a bound.
+START_MARGIN = 1e-6
+
+
+@dataclasses.dataclass
+class Refit:
+    """One candidate refitted.
+
+    Attributes:
+        effect: the candidate.
+        fit: the :class:`FitResult` (converged, steps, estimates for reports).
+        model: the refitted model in the search's form (the form ``pset`` reads),
+            the effect set to its fitted values.
+    """
+
+    effect: Effect
+    fit: FitResult
+    model: object
+
+
+def refit_with(model, pset: ParameterSet, free, effect, channels, settings, start=None,
+               prior=None):
+    """Full refit of the ``free`` parameters plus ``effect``'s from ``start`` (θ of the
+    effect's score parameters; others from their ``start``).
+
+    With ``prior`` (θ of the first ``len(prior)`` parameters before calibration,
+    e.g. the rig's nominal values) a second fit starts from there and the better
+    converged one is kept: a baseline calibrated without the effect may have
+    absorbed it into distorted values from which the refit cannot escape. The two
+    fits share one compiled program (one per free subset, so per candidate)."""
+    # one_step only covers the score parameters: fill the rest with their start
+    it = iter(start if start is not None else [])
+    values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
+              for p in effect.parameters]
+    m = effect.with_values(model, values)
+    if effect.refit_variant is not None:
+        m = effect.refit_variant(m)
+    free = np.asarray(free, bool).copy()
+    free[effect_columns(pset, effect)] = True
+    # a calibrated value may sit on its bound (e.g. a damping driven to its lower
+    # bound to mimic a deadzone); a start must lie strictly inside
+    sub = ParameterSet.resolve(m, free_parameters(pset, free))
+    a = strictly_inside(sub, sub.read(m))
+    fits = [fit(m, sub, channels, settings, initial=a)]
+    if prior is not None:  # the baseline parameters come first in both sets
+        b = a.copy()
+        b[:len(prior)] = prior
+        fits.append(fit(m, sub, channels, settings, initial=strictly_inside(sub, b)))
+    return best_of(fits)
+
+
+def refit_each(channels, settings, *, prior=None):
+    """Refit strategy: every candidate on its own with :func:`refit_with`, starting from
+    the score test's one-step estimate (and from ``prior`` too, when given)."""
+    def refit(model, pset, free, candidates):
+        out = []
+        for effect, row in candidates:
+            r = refit_with(model, pset, free, effect, channels, settings,
+                           start=None if row is None else row["one_step"], prior=prior)
+            out.append(Refit(effect, r, r.model))
+        return out
+
+    return refit
+
+
+def best_of(fits):
+    """The converged fit of lowest cost (the lowest cost when none converged)."""
+    ok = [f for f in fits if bool(f.converged)] or list(fits)
+    return min(ok, key=lambda f: float(f.cost))
+
+
+def strictly_inside(pset, theta):
+    """``theta`` moved by ``START_MARGIN`` × typical value off any bound it sits on or beyond."""
+    theta = np.array(theta, float)
+    for j, p in enumerate(pset.parameters):
+        margin = START_MARGIN * p.typical_value
+        if p.lower is not None:
+            theta[..., j] = np.maximum(theta[..., j], p.lower + margin)
+        if p.upper is not None:
+            theta[..., j] = np.minimum(theta[..., j], p.upper - margin)
+    return theta

@@ -1,0 +1,242 @@
+"""The effect-search engine on a model linear in its parameters, where every answer is known.
+
+For y = b0 + b1 x + Σ e_k f_k(x) one Gauss–Newton step is the exact least-squares
+solution, so the score statistic of an effect must equal the exact fall of the
+residual sum of squares when it is added and everything refitted, its one-step
+estimate the least-squares coefficient, and the BIC changes follow by hand from
+numpy least squares on the training rows."""
+
+import math
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import stats
+
+from hydrajax._checks import ParameterError
+from hydrajax.workflows.effect_search import (
+    Effect,
+    EffectParameter,
+    SearchOptions,
+    bic,
+    evaluate,
+    full_parameters,
+    refit_each,
+    score_tests,
+    search,
+)
+from hydrajax.workflows.fitting import Channel, FitParameter, FitSettings, ParameterSet, fit
+
+N = 200
+SIGMA = 0.1
+FIT = FitSettings(rtol=1e-12, atol=1e-14, max_steps=200, covariance="sigma")
+X = np.linspace(-1.0, 1.0, N)
+HELD = np.arange(N) % 4 == 3  # every 4th row held out (weight 0)
+REGRESSORS = {"bump": np.exp(-(X / 0.3) ** 2), "step": np.tanh(X / 0.1),
+              "anti": -np.tanh(X / 0.1), "sq": X**2, "cube": X**3}
+
+
+class Line(eqx.Module):
+    """y = b0 + b1 x + bump·f_bump + step·f_step + anti·(−f_step) + sq·x² + cube·x³."""
+
+    b0: float = 0.0
+    b1: float = 0.0
+    bump: float = 0.0
+    step: float = 0.0
+    anti: float = 0.0
+    sq: float = 0.0
+    cube: float = 0.0
+
+
+def _predict(model, inputs):
+    x, f = inputs
+    return (model.b0 + model.b1 * x + model.bump * f["bump"] + model.step * f["step"]
+            + model.anti * f["anti"] + model.sq * f["sq"] + model.cube * f["cube"])
+
+
+BASE = [FitParameter("b0", "b0", unit="1", typical=1.0),
+        FitParameter("b1", "b1", unit="1", typical=1.0)]
+
+
+def _effect(name, lower=-10.0, upper=10.0):
+    return Effect(name, f"adds {name}(x)",
+                  (EffectParameter("e", name, 0.0, lower, upper, 1.0, "1", 0.1),))
+
+
+BUMP, STEP = _effect("bump"), _effect("step")
+#: a one-sided effect: off at its lower bound 0
+STEP_UP = _effect("step", lower=0.0)
+#: a two-parameter effect (q = 2)
+POLY = Effect("poly", "adds sq x² + cube x³",
+              (EffectParameter("sq", "sq", 0.0, -10.0, 10.0, 1.0, "1", 0.1),
+               EffectParameter("cube", "cube", 0.0, -10.0, 10.0, 1.0, "1", 0.1)))
+
+
+def _data(truth, seed, held_truth=None):
+    y = 1.0 + 2.0 * X + sum(v * REGRESSORS[k] for k, v in truth.items())
+    if held_truth is not None:
+        y_held = 1.0 + 2.0 * X + sum(v * REGRESSORS[k] for k, v in held_truth.items())
+        y = np.where(HELD, y_held, y)
+    return y + SIGMA * np.random.default_rng(seed).normal(size=N)
+
+
+def _channel(y):
+    inputs = (jnp.asarray(X), {k: jnp.asarray(v) for k, v in REGRESSORS.items()})
+    return Channel("y", _predict, inputs, y, SIGMA, (~HELD).astype(float))
+
+
+def _rss(y, columns):
+    """Exact least-squares residual sum of squares on the training rows, and coefficients."""
+    a = np.stack([np.ones(N), X] + [REGRESSORS[c] for c in columns], axis=1)[~HELD]
+    coef = np.linalg.lstsq(a, y[~HELD], rcond=None)[0]
+    res = y[~HELD] - a @ coef
+    return float(res @ res), coef
+
+
+def _baseline(y, library):
+    ch = _channel(y)
+    pset = ParameterSet.resolve(Line(), full_parameters(BASE, library))
+    base = fit(Line(), BASE, [ch], FIT)
+    return base.model, pset, ch
+
+
+def test_score_is_the_exact_rss_fall_and_one_step_the_least_squares_coefficient():
+    y = _data({"bump": 0.08}, seed=1)
+    model, pset, ch = _baseline(y, [BUMP, STEP, POLY])
+    free = np.arange(len(pset)) < 2
+    n_train = int(np.sum(~HELD))
+    rows = {s["effect"]: s for s in score_tests(model, pset, free, [BUMP, STEP, POLY], [ch],
+                                                n_train)}
+    rss_b, _ = _rss(y, [])
+    s2 = rss_b / SIGMA**2 / (n_train - 2)  # the baseline's reduced chi2
+    for name, cols in (("bump", ["bump"]), ("step", ["step"]), ("poly", ["sq", "cube"])):
+        rss_e, coef = _rss(y, cols)
+        row = rows[name]
+        assert row["dof"] == len(cols)
+        assert row["score"] == pytest.approx((rss_b - rss_e) / SIGMA**2, rel=1e-8)
+        assert row["score_scaled"] == pytest.approx(row["score"] / s2, rel=1e-8)
+        assert row["p_value"] == pytest.approx(stats.chi2.sf(row["score_scaled"], len(cols)),
+                                               rel=1e-8)
+        np.testing.assert_allclose(row["one_step"], coef[2:], rtol=1e-8, atol=1e-12)
+    assert rows["bump"]["p_value"] < 1e-3  # 0.8 σ bump over 150 rows
+
+
+def test_one_sided_effect_scores_zero_from_the_wrong_side():
+    y = _data({"step": -0.3}, seed=2)  # a negative step; STEP_UP allows only >= 0
+    model, pset, ch = _baseline(y, [STEP_UP])
+    free = np.arange(len(pset)) < 2
+    n_train = int(np.sum(~HELD))
+    (two,) = score_tests(model, pset, free, [STEP_UP], [ch], n_train)
+    (one,) = score_tests(model, pset, free, [STEP_UP], [ch], n_train, one_sided=True)
+    rss_b, _ = _rss(y, [])
+    rss_e, coef = _rss(y, ["step"])
+    assert coef[2] < 0 and two["one_step"][0] < 0
+    assert two["score"] == pytest.approx((rss_b - rss_e) / SIGMA**2, rel=1e-8)
+    assert two["p_value"] < 1e-3
+    assert one["score"] == 0.0 and one["score_scaled"] == 0.0 and one["p_value"] == 1.0
+    # from the right side the one-sided statistic is the two-sided one
+    y = _data({"step": 0.3}, seed=2)
+    model, pset, ch = _baseline(y, [STEP_UP])
+    (two,) = score_tests(model, pset, free, [STEP_UP], [ch], n_train)
+    (one,) = score_tests(model, pset, free, [STEP_UP], [ch], n_train, one_sided=True)
+    assert one["score"] == two["score"] > 0
+
+
+def test_bic_known_and_estimated_noise_by_hand():
+    assert bic(100.0, 3, 50) == pytest.approx(100.0 + 3 * 3.912023005428146, rel=1e-15)
+    assert bic(100.0, 3, 50, noise="estimated") == pytest.approx(
+        50 * 0.6931471805599453 + 3 * 3.912023005428146, rel=1e-15)
+    with pytest.raises(ValueError, match="noise='sigma'"):
+        bic(1.0, 1, 10, noise="sigma")
+
+
+def test_search_adds_the_hidden_effect_with_the_bic_change_by_hand():
+    y = _data({"bump": 0.5}, seed=3)
+    model, pset, ch = _baseline(y, [BUMP, STEP])
+    n_train = int(np.sum(~HELD))
+    found = search(model, pset, np.arange(len(pset)) < 2, [STEP, BUMP], [ch], [HELD], n_train,
+                   refit_each([ch], FIT), SearchOptions(noise="known", bic_threshold=10.0))
+    assert found.added == ["bump"]
+    first = found.rounds[0]
+    assert first.significant[0] == "bump"
+    assert list(first.refits) == first.significant[:2]  # refit_top = 2, score order
+    rss_b, _ = _rss(y, [])
+    rss_e, coef = _rss(y, ["bump"])
+    expected = (rss_e - rss_b) / SIGMA**2 + math.log(n_train)  # one parameter more
+    assert first.refits["bump"].delta_bic == pytest.approx(expected, rel=1e-7)
+    assert first.refits["bump"].delta_chi2_heldout < 0
+    assert float(found.model.bump) == pytest.approx(coef[2], rel=1e-7)
+    assert found.free.tolist() == [True, True, True, False]
+    # the next round tests only the step, which explains nothing: no second effect
+    assert [s["effect"] for s in found.rounds[1].scores] == ["step"]
+    assert found.rounds[-1].added is None
+
+
+def test_estimated_noise_refit_all_and_threshold():
+    y = _data({"bump": 0.03}, seed=4)
+    model, pset, ch = _baseline(y, [BUMP, STEP])
+    n_train = int(np.sum(~HELD))
+    opts = SearchOptions(noise="estimated", bic_threshold=2.0, refit="all", max_effects=1)
+    found = search(model, pset, np.arange(len(pset)) < 2, [BUMP, STEP], [ch], [HELD], n_train,
+                   refit_each([ch], FIT), opts)
+    (rnd,) = found.rounds
+    assert set(rnd.refits) == {"bump", "step"}  # every candidate, significant or not
+    rss_b, _ = _rss(y, [])
+    for name in ("bump", "step"):
+        rss_e, _ = _rss(y, [name])
+        expected = n_train * math.log(rss_e / rss_b) + math.log(n_train)
+        assert rnd.refits[name].delta_bic == pytest.approx(expected, rel=1e-6, abs=1e-8)
+    # the rule by hand: the lowest BIC below -2 whose held-out chi2 falls
+    ok = sorted((c for c in rnd.refits.values()
+                 if c.delta_bic < -2.0 and c.delta_chi2_heldout < 0), key=lambda c: c.delta_bic)
+    assert rnd.added == (ok[0].effect.name if ok else None)
+    assert found.added == ([rnd.added] if rnd.added else [])
+
+
+def test_held_out_rows_veto_a_refit_that_only_fits_the_training_rows():
+    # the bump is +3 on the training rows and -3 on the held-out ones
+    y = _data({"bump": 3.0}, seed=5, held_truth={"bump": -3.0})
+    model, pset, ch = _baseline(y, [BUMP])
+    n_train = int(np.sum(~HELD))
+    found = search(model, pset, np.arange(len(pset)) < 2, [BUMP], [ch], [HELD], n_train,
+                   refit_each([ch], FIT), SearchOptions())
+    (rnd,) = found.rounds
+    c = rnd.refits["bump"]
+    assert c.delta_bic < -1000 and c.delta_chi2_heldout > 0
+    assert rnd.added is None and found.added == [] and found.fit is None
+    before, after = evaluate(model, [ch], [HELD]), evaluate(c.model, [ch], [HELD])
+    assert after.chi2_train < before.chi2_train and after.chi2_heldout > before.chi2_heldout
+    assert before.n_train == n_train and before.n_heldout == int(np.sum(HELD))
+
+
+def test_two_candidates_explaining_the_same_thing_are_alternatives():
+    # the step and its mirror image (−step, fitted with the opposite sign) explain the
+    # data equally: the one added has the other as its alternative
+    anti = _effect("anti")
+    y = _data({"step": 0.5}, seed=6)
+    model, pset, ch = _baseline(y, [STEP, anti])
+    n_train = int(np.sum(~HELD))
+    found = search(model, pset, np.arange(len(pset)) < 2, [STEP, anti], [ch], [HELD], n_train,
+                   refit_each([ch], FIT), SearchOptions(max_effects=1))
+    (rnd,) = found.rounds
+    assert set(rnd.refits) == {"step", "anti"}
+    assert rnd.refits["step"].delta_bic == pytest.approx(rnd.refits["anti"].delta_bic,
+                                                         rel=1e-6)
+    assert float(rnd.refits["anti"].model.anti) == pytest.approx(
+        -float(rnd.refits["step"].model.step), rel=1e-6)
+    assert rnd.added in ("step", "anti")
+    assert rnd.alternatives == [({"step", "anti"} - {rnd.added}).pop()]
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"noise": "sigma"}, r"SearchOptions\(noise='sigma'\)"),
+    ({"refit": "top"}, r"SearchOptions\(refit='top'\)"),
+    ({"bic_threshold": 0.0}, r"bic_threshold=0.0\): must be > 0"),
+    ({"refit_top": 0}, r"refit_top=0"),
+    ({"score_level": 1.5}, r"score_level=1.5"),
+    ({"max_effects": -1}, r"max_effects=-1"),
+])
+def test_options_are_checked(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        SearchOptions(**kw)
