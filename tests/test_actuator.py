@@ -22,15 +22,17 @@ from hydrajax.kernel.fixed_step import simulate_fixed_step
 from hydrajax.io import DataError
 from hydrajax.workflows.actuator import (
     EFFECTS,
+    baseline_parameters,
     build_system,
     read_actuator_record,
-    score_statistics,
     simulate_output,
     spectral_peak,
 )
-from hydrajax.workflows.actuator.study import ActuatorStudySettings, _residual_jacobian, \
-    fit_baseline
-from hydrajax.workflows.fitting import FitSettings
+from hydrajax.workflows.actuator.data import ActuatorRecord
+from hydrajax.workflows.actuator.model import BASELINE_FIELDS, SampledOutput
+from hydrajax.workflows.actuator.study import ActuatorStudySettings, fit_baseline
+from hydrajax.workflows.effect_search import full_parameters, score_tests
+from hydrajax.workflows.fitting import Channel, FitSettings, ParameterSet
 from hydrajax.workflows.fitting.arx import ArxModel, fit_arx, select_arx_orders
 
 REPO = Path(__file__).resolve().parents[1]
@@ -143,9 +145,11 @@ def test_every_effect_is_off_at_zero_and_changes_the_output():
     u, times = smooth_input(n, 3), np.arange(n, dtype=float)
     base = simulate_output(build_system(u, times, TRUE), times, 4)
     for e in EFFECTS.values():
-        off = simulate_output(build_system(u, times, dict(TRUE, **{e.field: 0.0})), times, 4)
+        (p,) = e.parameters
+        assert p.off == 0.0 and p.target == e.name
+        off = simulate_output(build_system(u, times, dict(TRUE, **{p.target: 0.0})), times, 4)
         np.testing.assert_array_equal(off, base)
-        on = simulate_output(build_system(u, times, dict(TRUE, **{e.field: e.start or 0.1})),
+        on = simulate_output(build_system(u, times, dict(TRUE, **{p.target: p.start or 0.1})),
                              times, 4)
         assert np.max(np.abs(on - base)) > 1e-3, e.name
 
@@ -230,19 +234,37 @@ def test_score_test_names_a_hidden_input_delay(synthetic, study_settings):
     noisy = hidden + 0.01 * np.random.default_rng(6).normal(size=hidden.size)
     rec = _record(u, noisy)
     best, _ = fit_baseline(rec, N_SYN, study_settings, -1.3)
-    fields = [e.field for e in EFFECTS.values()]
-    from hydrajax.workflows.actuator.model import BASELINE_FIELDS
-
-    r, jb, je = _residual_jacobian(best.model, N_SYN, rec, 2, BASELINE_FIELDS, fields)
-    lm, _ = score_statistics(r, jb, je, len(BASELINE_FIELDS))
-    ranked = [list(EFFECTS)[i] for i in np.argsort(-lm)]
+    effects = list(EFFECTS.values())
+    pset = ParameterSet.resolve(best.model, full_parameters(baseline_parameters(), effects))
+    chans = [Channel("p", SampledOutput(2), jnp.asarray(times), noisy, 1.0)]
+    free = np.arange(len(pset)) < len(BASELINE_FIELDS)
+    scores = {s["effect"]: s for s in score_tests(best.model, pset, free, effects, chans, N_SYN,
+                                                  one_sided=True)}
+    ranked = sorted(scores, key=lambda k: -scores[k]["score_scaled"])
     assert ranked[0] == "input_delay"
-    assert lm[0] > 100  # chi2(1) 0.1 % point is 10.8
+    assert scores["input_delay"]["score_scaled"] > 100  # chi2(1) 0.1 % point is 10.8
+    assert scores["input_delay"]["one_step"][0] > 0
+
+    # independent: finite differences of the simulated residuals with respect to the
+    # fields (central for the baseline, second-order forward for the delay, which
+    # cannot go below 0), then (J_e⊥ᵀ r)² / (σ̂² J_e⊥ᵀ J_e⊥), J_e⊥ = (I − P_b) J_e
+    values = {f: float(np.asarray(getattr(best.model, f))) for f in BASELINE_FIELDS}
+
+    def res(**change):
+        return simulate_output(build_system(u, times, values | change), times, 2) - noisy
+
+    r0 = res()
+    jb = np.stack([(res(**{f: v * (1 + 1e-6)}) - res(**{f: v * (1 - 1e-6)})) / (2e-6 * v)
+                   for f, v in values.items()], axis=1)
+    h = 1e-4
+    je = (-3 * r0 + 4 * res(input_delay=h) - res(input_delay=2 * h)) / (2 * h)
+    perp = je - jb @ np.linalg.lstsq(jb, je, rcond=None)[0]
+    sigma2 = (r0 @ r0) / (N_SYN - len(BASELINE_FIELDS))
+    lm = (perp @ r0) ** 2 / (perp @ perp) / sigma2
+    assert scores["input_delay"]["score_scaled"] == pytest.approx(lm, rel=1e-3)
 
 
 def _record(u, p):
-    from hydrajax.workflows.actuator.data import ActuatorRecord
-
     k = np.arange(u.size, dtype=float)
     return ActuatorRecord("synthetic", "", ("k", "u", "p"), (), k, u, p)
 

@@ -9,6 +9,7 @@ numpy least squares on the training rows."""
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -35,33 +36,30 @@ X = np.linspace(-1.0, 1.0, N)
 HELD = np.arange(N) % 4 == 3  # every 4th row held out (weight 0)
 REGRESSORS = {"bump": np.exp(-(X / 0.3) ** 2), "step": np.tanh(X / 0.1),
               "anti": -np.tanh(X / 0.1), "sq": X**2, "cube": X**3}
+COLUMNS = ["b0", "b1", *REGRESSORS]  # coefficient k multiplies DESIGN[:, k]
+DESIGN = np.stack([np.ones(N), X, *REGRESSORS.values()], axis=1)
 
 
-class Line(eqx.Module):
-    """y = b0 + b1 x + bump·f_bump + step·f_step + anti·(−f_step) + sq·x² + cube·x³."""
+class Linear(eqx.Module):
+    """y = DESIGN @ coef: a constant, a slope and one coefficient per regressor."""
 
-    b0: float = 0.0
-    b1: float = 0.0
-    bump: float = 0.0
-    step: float = 0.0
-    anti: float = 0.0
-    sq: float = 0.0
-    cube: float = 0.0
+    coef: jax.Array = eqx.field(default_factory=lambda: jnp.zeros(len(COLUMNS)))
 
 
-def _predict(model, inputs):
-    x, f = inputs
-    return (model.b0 + model.b1 * x + model.bump * f["bump"] + model.step * f["step"]
-            + model.anti * f["anti"] + model.sq * f["sq"] + model.cube * f["cube"])
+def _predict(model, design):
+    return design @ model.coef
 
 
-BASE = [FitParameter("b0", "b0", unit="1", typical=1.0),
-        FitParameter("b1", "b1", unit="1", typical=1.0)]
+def _path(name):
+    return f"coef[{COLUMNS.index(name)}]"
+
+
+BASE = [FitParameter(n, _path(n), unit="1", typical=1.0) for n in ("b0", "b1")]
 
 
 def _effect(name, lower=-10.0, upper=10.0):
     return Effect(name, f"adds {name}(x)",
-                  (EffectParameter("e", name, 0.0, lower, upper, 1.0, "1", 0.1),))
+                  (EffectParameter("e", _path(name), 0.0, lower, upper, 1.0, "1", 0.1),))
 
 
 BUMP, STEP = _effect("bump"), _effect("step")
@@ -69,8 +67,8 @@ BUMP, STEP = _effect("bump"), _effect("step")
 STEP_UP = _effect("step", lower=0.0)
 #: a two-parameter effect (q = 2)
 POLY = Effect("poly", "adds sq x² + cube x³",
-              (EffectParameter("sq", "sq", 0.0, -10.0, 10.0, 1.0, "1", 0.1),
-               EffectParameter("cube", "cube", 0.0, -10.0, 10.0, 1.0, "1", 0.1)))
+              (EffectParameter("sq", _path("sq"), 0.0, -10.0, 10.0, 1.0, "1", 0.1),
+               EffectParameter("cube", _path("cube"), 0.0, -10.0, 10.0, 1.0, "1", 0.1)))
 
 
 def _data(truth, seed, held_truth=None):
@@ -82,13 +80,12 @@ def _data(truth, seed, held_truth=None):
 
 
 def _channel(y):
-    inputs = (jnp.asarray(X), {k: jnp.asarray(v) for k, v in REGRESSORS.items()})
-    return Channel("y", _predict, inputs, y, SIGMA, (~HELD).astype(float))
+    return Channel("y", _predict, jnp.asarray(DESIGN), y, SIGMA, (~HELD).astype(float))
 
 
 def _rss(y, columns):
     """Exact least-squares residual sum of squares on the training rows, and coefficients."""
-    a = np.stack([np.ones(N), X] + [REGRESSORS[c] for c in columns], axis=1)[~HELD]
+    a = DESIGN[:, [COLUMNS.index(c) for c in ["b0", "b1", *columns]]][~HELD]
     coef = np.linalg.lstsq(a, y[~HELD], rcond=None)[0]
     res = y[~HELD] - a @ coef
     return float(res @ res), coef
@@ -96,8 +93,8 @@ def _rss(y, columns):
 
 def _baseline(y, library):
     ch = _channel(y)
-    pset = ParameterSet.resolve(Line(), full_parameters(BASE, library))
-    base = fit(Line(), BASE, [ch], FIT)
+    pset = ParameterSet.resolve(Linear(), full_parameters(BASE, library))
+    base = fit(Linear(), BASE, [ch], FIT)
     return base.model, pset, ch
 
 
@@ -120,6 +117,21 @@ def test_score_is_the_exact_rss_fall_and_one_step_the_least_squares_coefficient(
                                                rel=1e-8)
         np.testing.assert_allclose(row["one_step"], coef[2:], rtol=1e-8, atol=1e-12)
     assert rows["bump"]["p_value"] < 1e-3  # 0.8 σ bump over 150 rows
+
+
+def test_score_away_from_the_baseline_optimum_is_still_the_rss_fall():
+    # from an uncalibrated baseline (b0 = b1 = 0) one Gauss-Newton step in (b, e) and
+    # one in b alone both land on the least-squares solutions: the projection form
+    # still gives the exact fall, where (J_e^T r)^2 / I_ee.b would not (J_b^T r != 0)
+    y = _data({"bump": 0.08}, seed=1)
+    ch = _channel(y)
+    pset = ParameterSet.resolve(Linear(), full_parameters(BASE, [BUMP]))
+    n_train = int(np.sum(~HELD))
+    (row,) = score_tests(Linear(), pset, np.arange(len(pset)) < 2, [BUMP], [ch], n_train)
+    rss_b, _ = _rss(y, [])
+    rss_e, coef = _rss(y, ["bump"])
+    assert row["score"] == pytest.approx((rss_b - rss_e) / SIGMA**2, rel=1e-8)
+    np.testing.assert_allclose(row["one_step"], coef[2:], rtol=1e-8)
 
 
 def test_one_sided_effect_scores_zero_from_the_wrong_side():
@@ -166,7 +178,7 @@ def test_search_adds_the_hidden_effect_with_the_bic_change_by_hand():
     expected = (rss_e - rss_b) / SIGMA**2 + math.log(n_train)  # one parameter more
     assert first.refits["bump"].delta_bic == pytest.approx(expected, rel=1e-7)
     assert first.refits["bump"].delta_chi2_heldout < 0
-    assert float(found.model.bump) == pytest.approx(coef[2], rel=1e-7)
+    assert float(found.model.coef[COLUMNS.index("bump")]) == pytest.approx(coef[2], rel=1e-7)
     assert found.free.tolist() == [True, True, True, False]
     # the next round tests only the step, which explains nothing: no second effect
     assert [s["effect"] for s in found.rounds[1].scores] == ["step"]
@@ -223,8 +235,9 @@ def test_two_candidates_explaining_the_same_thing_are_alternatives():
     assert set(rnd.refits) == {"step", "anti"}
     assert rnd.refits["step"].delta_bic == pytest.approx(rnd.refits["anti"].delta_bic,
                                                          rel=1e-6)
-    assert float(rnd.refits["anti"].model.anti) == pytest.approx(
-        -float(rnd.refits["step"].model.step), rel=1e-6)
+    step, anti = COLUMNS.index("step"), COLUMNS.index("anti")
+    assert float(rnd.refits["anti"].model.coef[anti]) == pytest.approx(
+        -float(rnd.refits["step"].model.coef[step]), rel=1e-6)
     assert rnd.added in ("step", "anti")
     assert rnd.alternatives == [({"step", "anti"} - {rnd.added}).pop()]
 

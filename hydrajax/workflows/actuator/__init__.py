@@ -4,8 +4,9 @@
 * :data:`EFFECTS`, :func:`baseline_parameters`, :func:`build_system` — the
   model of :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`
   as a fit target;
-* :func:`run_study` — ARX reference, baseline fit, effect search (score test,
-  refit, BIC, confirmation window), final refit and free-simulation errors.
+* :func:`run_study` — ARX reference, baseline fit, effect search
+  (:mod:`hydrajax.workflows.effect_search`: score test, refit, BIC,
+  confirmation window), final refit and free-simulation errors.
 
 See ``docs/fitting.md``.
 """
@@ -16,7 +17,6 @@ from .data import (
 )
 from .model import (
     EFFECTS as EFFECTS,
-    Effect as Effect,
     baseline_parameters as baseline_parameters,
     build_system as build_system,
     parameter_values as parameter_values,
@@ -26,6 +26,5 @@ from .study import (
     ActuatorStudy as ActuatorStudy,
     ActuatorStudySettings as ActuatorStudySettings,
     run_study as run_study,
-    score_statistics as score_statistics,
     spectral_peak as spectral_peak,
 )

@@ -3,72 +3,55 @@
 Parameters are the fields of
 :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`; the
 baseline fits ω, ζ, G, u_0, p_0, p_s, and each candidate effect adds one field
-that is exactly off at 0 (:data:`EFFECTS`). The output is simulated from rest
+that is exactly off at 0 (:data:`EFFECTS`, effect-search
+:class:`~hydrajax.workflows.effect_search.Effect` s). The output is simulated from rest
 at the first sample with :func:`hydrajax.kernel.fixed_step.simulate_fixed_step`
 (RK4, ``substeps`` steps per sample).
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
 from ...kernel.fixed_step import simulate_fixed_step
-from ...systems.actuator_benchmark import ActuatorBenchmarkSystem
+from ...systems.actuator_benchmark import EFFECT_FIELDS, ActuatorBenchmarkSystem
+from ..effect_search import Effect, EffectParameter
 from ..fitting import FitParameter
 
 
-@dataclasses.dataclass(frozen=True)
-class Effect:
-    """A candidate effect: one field of the system, off at 0.
-
-    Attributes:
-        name: the effect's name (interface).
-        field: the system field it sets.
-        lower, upper: bounds of the fitted value [unit] (lower = 0 for a one-sided effect).
-        start: starting value of a refit [unit], strictly inside the bounds.
-        unit: unit of the value.
-        description: what it models.
-    """
-
-    name: str
-    field: str
-    lower: float
-    upper: float
-    start: float
-    unit: str
-    description: str
-
-    @property
-    def one_sided(self) -> bool:
-        """Off lies on the lower bound (the value can only grow from 0)."""
-        return self.lower == 0.0
-
-    def parameter(self, prefix: str = "") -> FitParameter:
-        return FitParameter(self.name, prefix + self.field, self.lower, self.upper, "linear",
-                            self.unit, typical=max(abs(self.lower), abs(self.upper)))
+def _effect(name, symbol, lower, upper, start, unit, description):
+    """A candidate: one field of the system, exactly off at 0 (scale: the widest bound)."""
+    return Effect(name, description, (EffectParameter(
+        symbol, name, 0.0, lower, upper, max(abs(lower), abs(upper)), unit, start),))
 
 
-#: The candidate effects, in report order.
+#: The candidate effects, in report order: each sets the system field of its name.
 EFFECTS = {e.name: e for e in (
-    Effect("input_delay", "input_delay", 0.0, 12.0, 1.0, "sample",
-           "transport delay or spool lag between the input and the valve opening"),
-    Effect("valve_lap", "valve_lap", -0.5, 0.5, 0.0, "input unit",
-           "overlap (deadzone) or underlap of the valve lands around null"),
-    Effect("flow_asymmetry", "flow_asymmetry", -0.9, 0.9, 0.0, "1",
-           "different flow gain for openings of the two signs"),
-    Effect("coulomb_friction", "coulomb_friction", 0.0, 3.0, 0.05, "output unit",
-           "Coulomb friction of the load, μ sgn(ẋ) (smoothed)"),
-    Effect("load_stiffness", "load_stiffness", -0.5, 0.5, 0.0, "1/sample",
-           "spring or gravity stiffness of the load"),
-    Effect("chamber_leakage", "chamber_leakage", 0.0, 5.0, 0.05, "1",
-           "leakage from the chamber proportional to pressure"),
-    Effect("air_stiffness", "air_stiffness", -5.0, 5.0, 0.0, "1",
-           "pressure-dependent oil stiffness (entrained air)"),
+    _effect("input_delay", "tau_d", 0.0, 12.0, 1.0, "sample",
+            "transport delay or spool lag between the input and the valve opening"),
+    _effect("valve_lap", "delta", -0.5, 0.5, 0.0, "input unit",
+            "overlap (deadzone) or underlap of the valve lands around null"),
+    _effect("flow_asymmetry", "a", -0.9, 0.9, 0.0, "1",
+            "different flow gain for openings of the two signs"),
+    _effect("coulomb_friction", "f_c", 0.0, 3.0, 0.05, "output unit",
+            "Coulomb friction of the load, μ sgn(ẋ) (smoothed)"),
+    _effect("load_stiffness", "kappa", -0.5, 0.5, 0.0, "1/sample",
+            "spring or gravity stiffness of the load"),
+    _effect("chamber_leakage", "lambda", 0.0, 5.0, 0.05, "1",
+            "leakage from the chamber proportional to pressure"),
+    _effect("air_stiffness", "gamma", -5.0, 5.0, 0.0, "1",
+            "pressure-dependent oil stiffness (entrained air)"),
 )}
+
+
+def effect_parameter(name: str, prefix: str = "") -> FitParameter:
+    """Effect ``name``'s value as a :class:`FitParameter` named after the effect, at
+    ``prefix`` + its field (the fits of the chosen structure)."""
+    (p,) = EFFECTS[name].parameters
+    return FitParameter(name, prefix + p.target, p.lower, p.upper, "linear", p.unit, p.typical)
+
 
 BASELINE_FIELDS = ("natural_frequency", "damping_ratio", "input_gain", "input_offset",
                    "output_offset", "supply_pressure")
@@ -93,15 +76,14 @@ def baseline_parameters(prefix: str = "") -> list[FitParameter]:
 
 def parameter_values(system: ActuatorBenchmarkSystem) -> dict[str, float]:
     """All physical fields of ``system`` as floats (the model file's [parameters])."""
-    names = BASELINE_FIELDS + tuple(e.field for e in EFFECTS.values()) + (
-        "sign_width", "velocity_width", "minimum_root")
+    names = BASELINE_FIELDS + EFFECT_FIELDS + ("sign_width", "velocity_width", "minimum_root")
     return {n: float(np.asarray(getattr(system, n))) for n in names}
 
 
 def build_system(u, times, values: dict) -> ActuatorBenchmarkSystem:
     """The system for input samples ``u`` at ``times`` [samples] with field ``values``
     (stored as arrays, so that new values reuse compiled simulations)."""
-    values = {e.field: 0.0 for e in EFFECTS.values()} | dict(values)  # one pytree layout
+    values = dict.fromkeys(EFFECT_FIELDS, 0.0) | dict(values)  # one pytree layout
     return ActuatorBenchmarkSystem.from_samples(
         u, times, **{k: jnp.asarray(v, float) for k, v in values.items()})
 
@@ -116,13 +98,40 @@ class SampledOutput(eqx.Module):
     substeps: int = eqx.field(static=True)
 
     def __call__(self, system, ts):
-        return simulate_fixed_step(system, ts, self.substeps).states[:, 2]
+        return _output(system, ts, self.substeps)
+
+
+class ContinuedOutput(eqx.Module):
+    """Channel prediction: p at rows [first, n) of a free simulation from rest driven by
+    the channel's own input: the model of a window run on past the window's end.
+
+    The channel inputs are (input signal over n samples, the n save times); the
+    system's own input is replaced by that signal (every other field kept).
+
+    Attributes:
+        substeps: RK4 steps per sample (static).
+        first: first row compared with the data (static).
+    """
+
+    substeps: int = eqx.field(static=True)
+    first: int = eqx.field(static=True)
+
+    def __call__(self, system, inputs):
+        signal, ts = inputs
+        return _output(eqx.tree_at(lambda s: s.input, system, signal), ts, self.substeps,
+                       self.first)
+
+
+@eqx.filter_jit
+def _output(system, ts, substeps: int, first: int = 0):
+    """p at the save times ``ts[first:]`` of a free simulation from rest at ``ts[0]``
+    (one compiled program per system layout and length, slicing included)."""
+    return simulate_fixed_step(system, ts, substeps).states[first:, 2]
 
 
 def simulate_output(system: ActuatorBenchmarkSystem, times, substeps: int) -> np.ndarray:
     """p [output unit] at ``times`` [samples] (free simulation from rest)."""
-    return np.asarray(simulate_fixed_step(system, jnp.asarray(times, float), substeps)
-                      .states[:, 2])
+    return np.asarray(_output(system, jnp.asarray(times, float), substeps))
 
 
 class EffectSlot(eqx.Module):
@@ -130,8 +139,8 @@ class EffectSlot(eqx.Module):
     candidate in one compiled, vmapped call.
 
     The channel inputs carry, per candidate, a one-hot ``direction`` over
-    :data:`EFFECTS` and the candidate's bounds (lo, hi); the effect's value is
-    lo + (hi − lo)(s + 1)/2, added to its field.
+    ``EFFECT_FIELDS`` and the candidate's bounds (lo, hi); the effect's value is
+    lo + (hi − lo)(s + 1)/2, added to its field (the candidate is off, 0, in ``system``).
 
     Attributes:
         system: the current model.
@@ -143,10 +152,10 @@ class EffectSlot(eqx.Module):
 
     def with_effect(self, direction, lo, hi):
         value = lo + (hi - lo) * (self.strength + 1.0) / 2.0
-        fields = [e.field for e in EFFECTS.values()]
-        current = tuple(jnp.asarray(getattr(self.system, f), float) for f in fields)
+        current = tuple(jnp.asarray(getattr(self.system, f), float) for f in EFFECT_FIELDS)
         new = tuple(c + direction[i] * value for i, c in enumerate(current))
-        return eqx.tree_at(lambda s: tuple(getattr(s, f) for f in fields), self.system, new)
+        return eqx.tree_at(lambda s: tuple(getattr(s, f) for f in EFFECT_FIELDS), self.system,
+                           new)
 
 
 class SlotOutput(eqx.Module):
@@ -156,10 +165,10 @@ class SlotOutput(eqx.Module):
 
     def __call__(self, model: EffectSlot, inputs):
         ts, direction, lo, hi = inputs
-        return simulate_fixed_step(model.with_effect(direction, lo, hi), ts,
-                                   self.substeps).states[:, 2]
+        return _output(model.with_effect(direction, lo, hi), ts, self.substeps)
 
 
 def strength_for(effect: Effect, value: float) -> float:
     """s for an effect value (inverse of lo + (hi − lo)(s + 1)/2)."""
-    return 2.0 * (value - effect.lower) / (effect.upper - effect.lower) - 1.0
+    (p,) = effect.parameters
+    return 2.0 * (value - p.lower) / (p.upper - p.lower) - 1.0

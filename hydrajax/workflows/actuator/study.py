@@ -16,15 +16,17 @@ Steps:
 2. The baseline is fitted on the selection window from several starts
    (frequency from the spectral peak of the output, damping ratios, gain from
    the ARX static gain), best converged fit kept.
-3. Each round: the score (Lagrange-multiplier) statistic of every remaining
-   candidate effect at strength 0,
-   LM = (J_eᵀ r)² / (σ̂² J_eᵀ(I − P_b)J_e), P_b the projection onto the
-   baseline Jacobian's columns and σ̂² = Σr²/(n − p), ≈ χ²(1) when the effect
-   is absent (0 when the gradient points out of a one-sided effect's range);
-   then every candidate is refitted (one vmapped call) and scored by
-   ΔBIC = n ln(RSS₁/RSS₀) + ln n. The best candidate with ΔBIC <
-   ``bic_threshold`` and a lower confirmation rms is added; rounds stop when
-   none qualifies or after ``max_effects``.
+3. The effect search (:func:`hydrajax.workflows.effect_search.search`) on
+   the selection window, the confirmation window as its held-out rows (a
+   channel of weight 0: the free simulation over [0, n_fit) compared on
+   [n_sel, n_fit)): each round the score statistic of every remaining
+   candidate at strength 0 (scaled by σ̂² = Σr²/(n − p), ≈ χ²(1) when the
+   effect is absent; 0 when it could only explain the residuals from the wrong
+   side of a one-sided effect's off value), then every remaining candidate is
+   refitted in one vmapped call (:class:`.model.EffectSlot`) and scored by
+   ΔBIC = n ln(RSS₁/RSS₀) + ln n (noise estimated). The best candidate with
+   ΔBIC < −``bic_threshold`` and a lower confirmation rms is added; rounds
+   stop when none qualifies or after ``max_effects``.
 4. The chosen structure is refitted on [0, n_fit) (baseline from the
    selection fit's values) and, like the baseline refitted on [0, n_fit),
    simulated freely over the whole record.
@@ -34,16 +36,24 @@ from __future__ import annotations
 
 import dataclasses
 
-import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..._checks import ParameterError
+from ...systems.actuator_benchmark import EFFECT_FIELDS
+from ..effect_search import (
+    Refit,
+    SearchOptions,
+    free_parameters,
+    full_parameters,
+    search,
+    strictly_inside,
+)
 from ..fitting import (
     Channel,
     FitParameter,
     FitSettings,
+    ParameterSet,
     best_fit,
     fit,
     fit_many,
@@ -54,11 +64,13 @@ from .data import ActuatorRecord
 from .model import (
     BASELINE_FIELDS,
     EFFECTS,
+    ContinuedOutput,
     EffectSlot,
     SampledOutput,
     SlotOutput,
     baseline_parameters,
     build_system,
+    effect_parameter,
     simulate_output,
     strength_for,
 )
@@ -174,8 +186,7 @@ def _channel(system_times, observed, substeps):
 
 
 def _values(system) -> dict:
-    return {n: float(np.asarray(getattr(system, n)))
-            for n in BASELINE_FIELDS + tuple(e.field for e in EFFECTS.values())}
+    return {n: float(np.asarray(getattr(system, n))) for n in BASELINE_FIELDS + EFFECT_FIELDS}
 
 
 def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings,
@@ -198,47 +209,70 @@ def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings
     return best_fit(results), results
 
 
-def _residual_jacobian(system, n_window, record, substeps, free_fields, effect_fields):
-    """(r, J_b, J_e): raw residuals and their Jacobians w.r.t. the free baseline
-    fields and the effect fields, at ``system``."""
-    tau = jnp.asarray(record.times[:n_window], float)
-    obs = jnp.asarray(record.p[:n_window], float)
-    out = SampledOutput(substeps)
-    fields = tuple(free_fields) + tuple(effect_fields)
-    theta0 = jnp.asarray([float(np.asarray(getattr(system, f))) for f in fields])
-
-    @eqx.filter_jit
-    def jac(system, theta):
-        def res(th):
-            s = eqx.tree_at(lambda m: tuple(getattr(m, f) for f in fields), system,
-                            tuple(th[i] for i in range(len(fields))))
-            return out(s, tau) - obs
-        return res(theta), jax.jacfwd(res)(theta)
-
-    r, j = jac(_to_arrays(system), theta0)
-    r, j = np.asarray(r), np.asarray(j)
-    nb = len(free_fields)
-    return r, j[:, :nb], j[:, nb:]
+def _search_channels(record: ActuatorRecord, settings: ActuatorStudySettings, system):
+    """The search's data: the selection window (weight 1; ``system`` is driven by the
+    input up to n_sel, as if the record ended there) and the confirmation window
+    (weight 0, held out: ``system`` run on freely over [0, n_fit) with the input up
+    to n_fit, compared on [n_sel, n_fit)); with their held-out masks."""
+    n_sel, n_fit = settings.selection_samples, settings.fit_samples
+    tau, p = record.times, record.p
+    signal = build_system(record.u[:n_fit], tau[:n_fit], _values(system)).input
+    confirmation = Channel("p_confirmation", ContinuedOutput(settings.substeps, n_sel),
+                           (signal, jnp.asarray(tau[:n_fit], float)), p[n_sel:n_fit], 1.0,
+                           0.0, unit="output unit")
+    channels = (_channel(tau[:n_sel], p[:n_sel], settings.substeps), confirmation)
+    return channels, (np.zeros(n_sel, bool), np.ones(n_fit - n_sel, bool))
 
 
-def _to_arrays(tree):
-    return jax.tree.map(lambda v: jnp.asarray(v, float) if isinstance(v, float) else v, tree)
+def _one_hot(effect) -> np.ndarray:
+    (p,) = effect.parameters
+    return np.eye(len(EFFECT_FIELDS))[EFFECT_FIELDS.index(p.target)]
 
 
-def score_statistics(r, jb, je, n_params):
-    """LM statistic and the sign of −gradient for every column of ``je``."""
-    n = r.shape[0]
-    sigma2 = float(r @ r) / max(n - n_params, 1)
-    q, _ = np.linalg.qr(jb)
-    je_perp = je - q @ (q.T @ je)
-    g = je.T @ r
-    info = np.sum(je_perp**2, axis=0) * sigma2
-    lm = np.where(info > 0, g**2 / np.where(info > 0, info, 1.0), 0.0)
-    return lm, -np.sign(g)
+def _refit_in_one_call(record: ActuatorRecord, settings: ActuatorStudySettings):
+    """Refit strategy of the search: every candidate of a round on the selection
+    window in ONE vmapped least-squares call, each as an :class:`.model.EffectSlot`
+    (one compiled program per round), from the current values and the effect's start."""
+    n_sel = settings.selection_samples
+    tau, observed = jnp.asarray(record.times[:n_sel], float), record.p[:n_sel]
+
+    def refit(model, pset, free, candidates):
+        params = [dataclasses.replace(p, targets=tuple("system." + t for t in p.targets))
+                  for p in free_parameters(pset, free)]
+        now = strictly_inside(ParameterSet(tuple(params)), pset.read(model)[free])
+        chans, starts = [], []
+        for effect, _ in candidates:
+            (p,) = effect.parameters
+            chans.append((Channel("p", SlotOutput(settings.substeps),
+                                  (tau, jnp.asarray(_one_hot(effect)), jnp.asarray(p.lower),
+                                   jnp.asarray(p.upper)), observed, 1.0, unit="output unit"),))
+            starts.append(list(now) + [strength_for(effect, p.start)])
+        strength = FitParameter("strength", "strength", -1.0, 1.0, "linear", "1")
+        res = fit_many(EffectSlot(model, 0.0), params + [strength], stack_channels(chans),
+                       settings.fit, starts=np.asarray(starts), batched_channels=True)
+        out = []
+        for i, (effect, _) in enumerate(candidates):
+            (p,) = effect.parameters
+            out.append(Refit(effect, res[i], res[i].model.with_effect(
+                jnp.asarray(_one_hot(effect)), p.lower, p.upper)))
+        return out
+
+    return refit
 
 
-def _bic(rss, n, k):
-    return n * np.log(rss / n) + k * np.log(n)
+def _candidates(rnd) -> list[dict]:
+    """A search round's refitted candidates, lowest ΔBIC first."""
+    score = {s["effect"]: s["score_scaled"] for s in rnd.scores}
+    rows = []
+    for name, c in rnd.refits.items():
+        (p,) = c.effect.parameters
+        rows.append({"effect": name, "score": score[name],
+                     "value": float(np.asarray(getattr(c.model, p.target))), "unit": p.unit,
+                     "delta_bic": c.delta_bic, "rms_selection": c.evaluation.gap_train,
+                     "rms_confirmation": c.evaluation.gap_heldout,
+                     "converged": bool(c.fit.converged), "accepted": name == rnd.added})
+    rows.sort(key=lambda d: d["delta_bic"])
+    return rows
 
 
 def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progress=None) -> \
@@ -258,87 +292,31 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
 
     base, _ = fit_baseline(record, n_sel, settings, arx.model.static_gain)
     say(f"baseline on [0, {n_sel}): {base.message}, rms {float(base.channel_rms['p']):.4g}")
-    current = base.model
-    chosen: list[str] = []
     rounds = []
-    conf_window = slice(n_sel, n_fit)
-    u_fit, tau_fit = u[:n_fit], tau[:n_fit]
 
-    def confirm_rms(system):
-        s = build_system(u_fit, tau_fit, _values(system))
-        return _rms(simulate_output(s, tau_fit, settings.substeps)[conf_window] - p[conf_window])
-
-    free_fields = list(BASELINE_FIELDS)
-    current_rss = float(np.sum(np.asarray(base.channel_residuals["p"]) ** 2))
-    current_conf = confirm_rms(current)
-    for _ in range(settings.max_effects):
-        remaining = [c for c in settings.candidates if c not in chosen]
-        if not remaining:
-            break
-        effect_fields = [EFFECTS[c].field for c in remaining]
-        r, jb, je = _residual_jacobian(current, n_sel, record, settings.substeps, free_fields,
-                                       effect_fields)
-        lm, direction = score_statistics(r, jb, je, len(free_fields))
-        # candidate refits, all in one vmapped call
-        names = list(EFFECTS)
-        chans, starts = [], []
-        base_params = baseline_parameters("system.") + [
-            EFFECTS[c].parameter("system.") for c in chosen]
-        theta_now = [float(np.asarray(getattr(current, f))) for f in free_fields]
-        for c in chosen:  # keep chosen effects strictly inside their bounds
-            e, j = EFFECTS[c], free_fields.index(EFFECTS[c].field)
-            margin = 1e-9 * (e.upper - e.lower)
-            theta_now[j] = float(np.clip(theta_now[j], e.lower + margin, e.upper - margin))
-        for c in remaining:
-            e = EFFECTS[c]
-            onehot = np.zeros(len(names))
-            onehot[names.index(c)] = 1.0
-            chans.append((Channel("p", SlotOutput(settings.substeps),
-                                  (jnp.asarray(tau[:n_sel], float), jnp.asarray(onehot),
-                                   jnp.asarray(e.lower), jnp.asarray(e.upper)),
-                                  p[:n_sel], 1.0, unit="output unit"),))
-            starts.append(theta_now + [strength_for(e, e.start)])
-        slot_params = base_params + [FitParameter("strength", "strength", -1.0, 1.0, "linear", "1")]
-        slot = EffectSlot(current, 0.0)
-        res = fit_many(slot, slot_params, stack_channels(chans), settings.fit,
-                       starts=np.asarray(starts), batched_channels=True)
-        ranking = []
-        n = n_sel
-        k0 = len(free_fields)
-        for i, c in enumerate(remaining):
-            ri = res[i]
-            e = EFFECTS[c]
-            s = float(np.asarray(ri.estimates)[-1])
-            value = e.lower + (e.upper - e.lower) * (s + 1) / 2
-            fitted = ri.model.with_effect(
-                jnp.asarray(np.eye(len(names))[names.index(c)]), e.lower, e.upper)
-            rss = float(np.sum(np.asarray(ri.channel_residuals["p"]) ** 2))
-            d_bic = float(_bic(rss, n, k0 + 1) - _bic(current_rss, n, k0))
-            conf = confirm_rms(fitted)
-            lm_i = float(lm[i]) if not (e.one_sided and direction[i] < 0) else 0.0
-            ranking.append({"effect": c, "score": lm_i, "value": value, "unit": e.unit,
-                            "delta_bic": d_bic, "rms_selection": _rms(
-                                np.asarray(ri.channel_residuals["p"])),
-                            "rms_confirmation": conf, "converged": bool(ri.converged),
-                            "accepted": False, "_model": fitted, "_rss": rss})
-        ranking.sort(key=lambda d: d["delta_bic"])
-        winner = next((d for d in ranking if d["delta_bic"] < -settings.bic_threshold
-                       and d["rms_confirmation"] < current_conf), None)
-        for d in ranking:
+    def watch(stage, rnd):
+        if stage != "refitted":
+            return
+        rows = _candidates(rnd)
+        now = rnd.before.gap_heldout
+        for d in rows:
             say(f"  {d['effect']:>17s}: score {d['score']:9.3g}  dBIC {d['delta_bic']:9.3g}  "
-                f"confirmation rms {d['rms_confirmation']:.4g} (now {current_conf:.4g})")
-        if winner is not None:
-            winner["accepted"] = True
-        rounds.append({"confirmation_rms_before": current_conf,
-                       "candidates": [{k: v for k, v in d.items() if not k.startswith("_")}
-                                      for d in ranking]})
-        if winner is None:
-            break
-        chosen.append(winner["effect"])
-        free_fields.append(EFFECTS[winner["effect"]].field)
-        current, current_rss, current_conf = winner["_model"], winner["_rss"], \
-            winner["rms_confirmation"]
-        say(f"added {winner['effect']} = {winner['value']:.4g} {EFFECTS[winner['effect']].unit}")
+                f"confirmation rms {d['rms_confirmation']:.4g} (now {now:.4g})")
+        rounds.append({"confirmation_rms_before": now, "candidates": rows})
+        if rnd.added is not None:
+            (d,) = [d for d in rows if d["accepted"]]
+            say(f"added {d['effect']} = {d['value']:.4g} {d['unit']}")
+
+    candidates = [EFFECTS[c] for c in settings.candidates]
+    pset = ParameterSet.resolve(base.model, full_parameters(baseline_parameters(), candidates))
+    channels, masks = _search_channels(record, settings, base.model)
+    options = SearchOptions(noise="estimated", bic_threshold=settings.bic_threshold,
+                            refit="all", one_sided=True, max_effects=settings.max_effects)
+    found = search(base.model, pset, np.arange(len(pset)) < len(BASELINE_FIELDS), candidates,
+                   channels, masks, n_sel, _refit_in_one_call(record, settings), options,
+                   watch=watch)
+    chosen, current = found.added, found.model
+    u_fit, tau_fit = u[:n_fit], tau[:n_fit]
 
     # final refits on [0, n_fit): baseline alone and with the chosen effects
     ch_fit = [_channel(tau_fit, p[:n_fit], settings.substeps)]
@@ -346,7 +324,7 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
     base_fit = fit(base_sys, baseline_parameters(), ch_fit, settings.fit)
     final_sys = build_system(u_fit, tau_fit, _values(current))
     if chosen:
-        final_fit = fit(final_sys, baseline_parameters() + [EFFECTS[c].parameter()
+        final_fit = fit(final_sys, baseline_parameters() + [effect_parameter(c)
                                                              for c in chosen],
                         ch_fit, settings.fit)
     else:

@@ -35,7 +35,8 @@ def evaluate(model, channels, masks) -> Evaluation:
     n_t = n_h = 0
     per = {}
     for c, held in zip(channels, masks):
-        z = np.asarray(c.raw_residuals(model) / c.sigma)
+        # (prediction − observed)/σ in numpy: no compiled program per channel shape
+        z = (np.asarray(c.predict(model)) - np.asarray(c.observed)) / np.asarray(c.sigma)
         z = np.where(np.isfinite(z), z, 1e6)
         held = np.broadcast_to(np.asarray(held, bool), z.shape)
         chi_t += float(np.sum(z[~held] ** 2))

@@ -62,13 +62,19 @@ def effect_columns(pset: ParameterSet, effect, score_only=False) -> list[int]:
 
 @eqx.filter_jit
 def _jacobian(model, pset, channels, theta):
-    """Weighted residuals r and their Jacobian with respect to s (scaled θ) at ``theta``."""
+    """Weighted residuals r, their Jacobian with respect to s (scaled θ) and s at ``theta``."""
     def f(s):
         r = residual_vector(pset.insert(model, pset.theta_from_s(s)), channels)
         return r, r
 
-    jac, r = jax.jacfwd(f, has_aux=True)(pset.s_from_theta(theta))
-    return r, jac
+    s = pset.s_from_theta(theta)
+    jac, r = jax.jacfwd(f, has_aux=True)(s)
+    return r, jac, s
+
+
+@eqx.filter_jit
+def _theta_from_s(pset, s):
+    return pset.theta_from_s(s)
 
 
 def score_tests(model, pset: ParameterSet, free, effects, channels, n_train, *,
@@ -91,12 +97,12 @@ def score_tests(model, pset: ParameterSet, free, effects, channels, n_train, *,
     ``reduced_chi2_baseline``."""
     free = np.asarray(free, bool)
     theta = pset.read(model)
-    r, jac = (np.asarray(a) for a in _jacobian(model, pset, tuple(channels), jnp.asarray(theta)))
+    r, jac, s_now = (np.asarray(a) for a in _jacobian(model, pset, tuple(channels),
+                                                       jnp.asarray(theta)))
     jb = jac[:, free]
     rss_b = _rss_after_step(r, jb)
     dof_b = max(n_train - jb.shape[1], 1)
     s2 = max(float(r @ r) / dof_b, 1e-300)
-    s_now = np.asarray(pset.s_from_theta(jnp.asarray(theta)))
     out = []
     for e in effects:
         cols = effect_columns(pset, e, score_only=True)
@@ -109,7 +115,7 @@ def score_tests(model, pset: ParameterSet, free, effects, channels, n_train, *,
         step = _gn_step(r, j)[jb.shape[1]:]
         s_new = s_now.copy()
         s_new[cols] += step
-        one = np.asarray(pset.theta_from_s(jnp.asarray(s_new)))[cols]
+        one = np.asarray(_theta_from_s(pset, jnp.asarray(s_new)))[cols]
         tested = [p for p in e.parameters if p.score]
         if one_sided and any(p.leaves_through_off(v) for p, v in zip(tested, one)):
             lm = 0.0
