@@ -230,6 +230,10 @@ def test_baseline_fit_recovers_known_parameters(synthetic, study_settings):
 @pytest.mark.slow
 def test_score_test_names_a_hidden_input_delay(synthetic, study_settings):
     u, times, _ = synthetic
+    # the input at rest over its first 18 samples (u'(0) ~ 1e-10): the delayed input is
+    # held at its first sample, u(max(t - tau_d, t_0)), whose derivative at tau_d = 0 is
+    # one-sided at t_0; forward-mode autodiff takes half of it there
+    u = np.r_[np.full(2, u[2]), u[2:]]
     hidden = simulate_output(build_system(u, times, dict(TRUE, input_delay=1.5)), times, 4)
     noisy = hidden + 0.01 * np.random.default_rng(6).normal(size=hidden.size)
     rec = _record(u, noisy)
@@ -261,7 +265,7 @@ def test_score_test_names_a_hidden_input_delay(synthetic, study_settings):
     perp = je - jb @ np.linalg.lstsq(jb, je, rcond=None)[0]
     sigma2 = (r0 @ r0) / (N_SYN - len(BASELINE_FIELDS))
     lm = (perp @ r0) ** 2 / (perp @ perp) / sigma2
-    assert scores["input_delay"]["score_scaled"] == pytest.approx(lm, rel=1e-3)
+    assert scores["input_delay"]["score_scaled"] == pytest.approx(lm, rel=1e-6)
 
 
 def _record(u, p):
