@@ -12,7 +12,6 @@ from hydrajax.kernel import SolverSettings
 from hydrajax.systems.effect_plant import leakage_opening
 from hydrajax.systems.linear import hydraulic_natural_frequency
 from hydrajax.workflows.diagnosis import Rig
-from hydrajax.workflows.diagnosis.core import START_MARGIN, chi2_sf, strictly_inside
 from hydrajax.workflows.diagnosis.effects import STATIC_EFFECTS, SYSTEM_EFFECTS, system_effects
 from hydrajax.workflows.diagnosis.generator import (
     SumOfSines,
@@ -23,6 +22,7 @@ from hydrajax.workflows.diagnosis.generator import (
 )
 from hydrajax.workflows.diagnosis.static import StaticBenchModel
 from hydrajax.workflows.diagnosis.time_series import baseline_parameters
+from hydrajax.workflows.effect_search import START_MARGIN, chi2_sf, strictly_inside
 from hydrajax.workflows.fitting import leakage as lk
 from hydrajax.workflows.fitting.bench import BenchCurveData
 from hydrajax.workflows.fitting.parameters import ParameterSet

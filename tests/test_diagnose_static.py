@@ -7,7 +7,7 @@ pilot leakage 2e-6 m^3/s (0.032 GPM; real bench floor ≈ 0.17 GPM); noise 0.005
 import numpy as np
 import pytest
 
-from hydrajax.workflows.diagnosis.core import full_parameters, score_tests
+from hydrajax.workflows.effect_search import full_parameters, score_tests
 from hydrajax.workflows.diagnosis.generator import generate_bench_curves
 from hydrajax.workflows.diagnosis.static import (
     DEFAULT_STATIC_FIT,
