@@ -3,6 +3,18 @@
 Physics from B. Eryilmaz, *Improved Nonlinear Modeling and Control of
 Electro-Hydraulic Systems*. Everything runs in float64: importing the package
 enables ``jax_enable_x64``.
+
+Layers, each importing only those before it:
+
+* :mod:`.components` — valves, cylinder, loads, controllers, input signals:
+  equations over parameter pytrees, one per file;
+* :mod:`.systems` — components assembled into right-hand sides, and the linear theory;
+* :mod:`.kernel` — :func:`simulate`: diffrax, tolerances, statuses, batches;
+* :mod:`.workflows` — sweeps, fitting, the effect search, diagnosis and the studies;
+* :mod:`.faces` — the ``hydrajax`` command line and the figures.
+
+Leaves any layer may use: :mod:`.io` (files), :mod:`.units` (pint), ``_checks``
+(parameter checks) and ``_registry`` (named registries).
 """
 
 import jax as _jax

@@ -15,9 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-import xarray as xr
-
-from ..workflows.valve_accuracy import AccuracyChart, ChartQueryError, query_chart
+from ..workflows.valve_accuracy import ChartQueryError, load_chart, query_chart
 
 DEFAULT_CHART = Path("results") / "ch3_chart"
 
@@ -38,20 +36,6 @@ def register(subparsers) -> None:
                    help=f"chart result folder (default {DEFAULT_CHART}) or its results.zarr")
     p.add_argument("--json", action="store_true", help="print the answer as JSON")
     p.set_defaults(func=run)
-
-
-def load_chart(path: Path):
-    """The :class:`~hydrajax.workflows.valve_accuracy.AccuracyChart` stored at ``path``."""
-    store = path if path.name.endswith(".zarr") else path / "results.zarr"
-    if not store.exists():
-        raise FileNotFoundError(f"{store}: no chart here; make it with "
-                                "`hydrajax run sweeps/ch3_chart.toml` (or pass --chart DIR)")
-    ds = xr.open_zarr(store).load()
-    missing = [k for k in ("e_inf_cv", "zeta", "lap_ratio", "f_over_fh") if k not in ds.variables]
-    if missing:
-        raise ValueError(f"{store}: not an accuracy chart (missing {', '.join(missing)}; expected "
-                         "the results of a sweep with axes zeta, lap_ratio, f_over_fh and metric e_inf_cv)")
-    return AccuracyChart.from_dataset(ds)
 
 
 def run(args) -> int:

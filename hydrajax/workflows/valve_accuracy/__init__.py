@@ -25,6 +25,7 @@ from .analysis import (
     crossing as crossing,
     deviation_from_reference_set as deviation_from_reference_set,
     interpolate_log as interpolate_log,
+    load_chart as load_chart,
     invariance_spread as invariance_spread,
     query_chart as query_chart,
 )

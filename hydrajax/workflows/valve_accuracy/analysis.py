@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 from ..sweep.analyses import register_analysis
 
@@ -303,6 +305,23 @@ def query_chart(chart: AccuracyChart, *, zeta: float, lap_ratio: float, bound: f
 
 
 @register_analysis("ch3_chart")
+def load_chart(path) -> AccuracyChart:
+    """The chart stored by ``hydrajax run sweeps/ch3_chart.toml`` in the result folder
+    ``path`` (or its ``results.zarr``)."""
+    path = Path(path)
+    store = path if path.name.endswith(".zarr") else path / "results.zarr"
+    if not store.exists():
+        raise FileNotFoundError(f"{store}: no chart here; make it with "
+                                "`hydrajax run sweeps/ch3_chart.toml` (or pass --chart DIR)")
+    ds = xr.open_zarr(store).load()
+    missing = [k for k in ("e_inf_cv", "zeta", "lap_ratio", "f_over_fh") if k not in ds.variables]
+    if missing:
+        raise ValueError(f"{store}: not an accuracy chart (missing {', '.join(missing)}; expected "
+                         "the results of a sweep with axes zeta, lap_ratio, f_over_fh and metric "
+                         "e_inf_cv)")
+    return AccuracyChart.from_dataset(ds)
+
+
 def chart_summary(ds, bound: float = THESIS_BOUND) -> dict:
     """summary.json keys of the chart sweep: f/f_h at ``bound`` over (ζ_h, ε/L)."""
     chart = AccuracyChart.from_dataset(ds)
