@@ -59,3 +59,9 @@ def factor(unit: str, to: str) -> float:
     ``factor("m^3/s", "gallon/minute")`` converts SI flow to GPM."""
     ureg = registry()
     return float(ureg.Quantity(1.0, unit).to(to).magnitude)
+
+
+def unit_suffix(unit: str) -> str:
+    """`` unit`` for printing after a number, or nothing for a dimensionless one
+    (``"1"``, ``"-"`` or ``""``): ``f"{x:.4g}{unit_suffix('Pa')}"`` → ``"1.2e+06 Pa"``."""
+    return "" if unit in ("", "1", "-") else f" {unit}"

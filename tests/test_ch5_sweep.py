@@ -61,7 +61,7 @@ def test_builders_report_the_tracking_error(name):
     sys = builder.build(p)
     assert isinstance(sys, TrackingLoop)
     assert builder.excitation_frequency(p) == robustness.SINE_FREQUENCY
-    assert float(builder.derived(p)["beta_ratio"][0]) == 2.0
+    assert float(builder.derived(p)["beta_ratio"].value) == 2.0
     y = sys.initial_state() + jnp.asarray([1e-3] + [0.0] * (sys.initial_state().shape[0] - 1))
     out = sys.outputs(0.0123, y)
     xd = float(robustness.sine_reference()(0.0123))

@@ -187,3 +187,17 @@ def test_time_series_fit_through_the_kernel():
             diagnostics=False)  # (covariance is tested above; halves the compile time)
     assert bool(r.converged), r.message
     np.testing.assert_allclose(r.estimates, [20.0, 6.1e8], rtol=1e-5)
+
+
+def test_summary_prints_each_misfit_with_its_channel_unit():
+    """Two channels in different units: each rms line names its own unit, and its number is
+    the rms of (prediction − observed) computed here from the fitted estimates."""
+    y2 = Channel("y_kPa", predict_decay, T, OBS, SIGMA, unit="kPa")
+    y1 = Channel("y_m", predict_decay, T, OBS, SIGMA, unit="m")
+    r = fit(START, PARAMS, [y1, y2], SETTINGS)
+    a, b, c = (float(v) for v in r.estimates)
+    rms = float(np.sqrt(np.mean((a * np.exp(-b * np.asarray(T)) + c - np.asarray(OBS)) ** 2)))
+    lines = r.summary().splitlines()
+    assert f"  rms misfit y_m: {rms:.4g} m" in lines
+    assert f"  rms misfit y_kPa: {rms:.4g} kPa" in lines
+    assert r.as_dict()["channel_units"] == {"y_m": "m", "y_kPa": "kPa"}

@@ -256,3 +256,14 @@ def test_command_help_is_the_full_help(capsys):
 def test_version(capsys):
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == "0.1.0"
+
+
+@pytest.mark.parametrize("name", list(COMMANDS))
+def test_command_help_shows_no_docstring_markup(name, capsys):
+    """Descriptions come from module docstrings; ``x`` and :func:`x` markup is removed
+    before wrapping, so a terminal shows plain text."""
+    with pytest.raises(SystemExit):
+        main([name, "--help"])
+    out = capsys.readouterr().out
+    assert f"usage: hydrajax {name}" in out
+    assert "``" not in out and ":func:" not in out and ":class:" not in out

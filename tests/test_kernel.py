@@ -9,7 +9,8 @@ import pytest
 import scipy.integrate
 
 import hydrajax as hj
-from hydrajax.kernel import simulate_batch
+from hydrajax import ParameterError, SolverSettings
+from hydrajax.kernel import ToleranceWarning, simulate_batch
 
 from nominal import AREA, L, RIP, SUPPLY, TIGHT, full_system, simplified_system
 
@@ -220,3 +221,15 @@ def test_saving_a_final_window_leaves_steps_and_values_unchanged():
     np.testing.assert_array_equal(np.asarray(window.states), np.asarray(dense.states)[:, -51:])
     np.testing.assert_array_equal(np.asarray(window.outputs["Q_L"]),
                                   np.asarray(dense.outputs["Q_L"])[:, -51:])
+
+
+def test_tolerances_below_float64_resolution():
+    """rtol < ε cannot be asked for (float64 has no smaller relative difference); rtol
+    below 1e-14 or atol below ε only add steps, and say so."""
+    eps = float(np.finfo(np.float64).eps)
+    with pytest.raises(ParameterError, match="rtol"):
+        SolverSettings("tsit5", rtol=0.5 * eps, atol=1e-10, max_steps=10)
+    with pytest.warns(ToleranceWarning, match="rtol = 1e-15 is below 1e-14"):
+        SolverSettings("tsit5", rtol=1e-15, atol=1e-10, max_steps=10)
+    with pytest.warns(ToleranceWarning, match="atol = 1e-17 is below ε"):
+        SolverSettings("tsit5", rtol=1e-8, atol=1e-17, max_steps=10)

@@ -9,6 +9,8 @@ import xarray as xr
 
 from hydrajax.faces import run_cmd
 from hydrajax.faces.cli import main
+from hydrajax.faces.config import load_config
+from hydrajax.faces.figures import sweep as sweep_figures
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT = ROOT / "sweeps" / "default.toml"
@@ -44,6 +46,31 @@ def test_default_smoke_run(smoke_run, capsys):
     assert np.all(ds["e_inf"].values[:, 1] > ds["e_inf"].values[:, 0])
     assert np.all(ds["e_2"].values <= ds["e_inf"].values)  # rms error never above the max error
     assert float(ds["periodicity_e_inf"].max()) < 1e-3  # periodic steady state reached
+
+
+def test_variables_and_figures_are_labelled_as_written_by_hand(smoke_run, monkeypatch, tmp_path):
+    """The dataset carries each derived quantity's and metric's symbol (``long_name``);
+    the metrics figure labels its axes with them, units in brackets, none for a ratio."""
+    _, out = smoke_run
+    ds = xr.open_zarr(out / "results.zarr")
+    assert ds["frequency_ratio"].attrs["long_name"] == "f/f_h"
+    assert ds["natural_frequency"].attrs["long_name"] == "f_h"
+    assert ds["e_inf"].attrs["long_name"] == "e_∞" and ds["e_2"].attrs["long_name"] == "e_2"
+    loaded = load_config(DEFAULT)
+    (fig_cfg,) = [f for f in loaded.config.outputs.figures if f.kind == "metrics"]
+    seen = {}
+
+    def keep_labels(fig, plt, folder, stem):
+        ax = fig.axes[0]
+        seen.update(x=ax.get_xlabel(), y=ax.get_ylabel(),
+                    legend=[t.get_text() for t in ax.get_legend().get_texts()])
+        plt.close(fig)
+        return []
+
+    monkeypatch.setattr(sweep_figures, "save", keep_labels)
+    sweep_figures.metrics_figure(ds, fig_cfg, tmp_path)
+    assert seen["x"] == "f/f_h" and seen["y"] == "e_∞, e_2"
+    assert seen["legend"][0] == "e_∞, underlapped"
 
 
 def test_rerun_resumes_without_computing(smoke_run, capsys):

@@ -2,6 +2,7 @@
 ``--dry-run``. Nothing here compiles."""
 
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from hydrajax.faces.cli import main
 from hydrajax.faces.config import ConfigError, load_config
 from hydrajax.faces.figures.sweep import ANALYSIS_FIGURES
+from hydrajax.kernel import ToleranceWarning
 from hydrajax.workflows.sweep import SweepSpecError, analysis_names, expand, plan_sweep
 from hydrajax.workflows.sweep.metrics import metric_names
 from hydrajax.workflows.sweep.models import model_names
@@ -93,6 +95,10 @@ BAD = [
      + ", ".join(analysis_names())),
     ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "metrics", file = "a", metrics = ["q_rms"], x = "f" }]',
      "outputs.figures[0].x: an axis name or result variable (got 'f')"),
+    # float64 resolves 2.2e-16; a step's error estimate carries tens of that in rounding
+    ("rtol = 1e-8", "rtol = 1e-17", "solver.rtol: expected >= 2.2e-16 (got 1e-17): float64 does "
+                                    "not represent relative differences below ε = 2.2e-16"),
+    ("atol = 1e-10", 'atol = "1e-10 m"', "solver.atol: tolerances are plain numbers without units"),
     ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "trace", file = "a", output = "Q_L", colour = 1 }]',
      "outputs.figures[0].colour: unknown key; expected one of: file, kind, output, select, title"),
 ]
@@ -120,6 +126,16 @@ def test_unknown_analysis_is_refused_before_the_run(tmp_path, capsys):
     spec = load_config(TINY).spec
     with pytest.raises(SweepSpecError, match=r"summary.analyses\[0\].*got 'nope'"):
         plan_sweep(dataclasses.replace(spec, analyses=("nope",)))
+
+
+@pytest.mark.parametrize("old,new,expected", [
+    ("rtol = 1e-8", "rtol = 1e-15", "rtol = 1e-15 is below 1e-14: float64 rounding"),
+    ("atol = 1e-10", "atol = 1e-17", "atol = 1e-17 is below ε = 2.2e-16"),
+])
+def test_tolerances_float64_cannot_use_are_warned_about(tmp_path, old, new, expected):
+    """Allowed but pointless: the warning says why (measured: see kernel.solver.USEFUL_RTOL)."""
+    with pytest.warns(ToleranceWarning, match=re.escape(expected)):
+        load_config(variant(tmp_path, old, new))
 
 
 def test_unknown_top_level_key(tmp_path):

@@ -24,11 +24,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "chart", help="a-priori accuracy of the simplified valve model from the stored chart",
         description=__doc__.split("\n\n", 1)[1] if __doc__ else None)
-    p.add_argument("--zeta", type=float, required=True, help="ζ_h of eq. (3.9) [1]")
+    p.add_argument("--zeta", type=float, required=True, help="hydraulic damping ratio ζ_h of eq. (3.9)")
     p.add_argument("--lap-ratio", type=float, required=True,
-                   help="ε/L, lap over spool stroke [1] (> 0 underlapped, < 0 overlapped)")
+                   help="lap ratio ε/L, lap over spool stroke (> 0 underlapped, < 0 overlapped)")
     p.add_argument("--bound", type=float, default=0.10,
-                   help="allowed e_inf of Q_L [1] (default 0.10 = 10 %%)")
+                   help="allowed e_∞ of Q_L, a fraction (default 0.10 = 10 %%)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--omega-h", type=float, default=None, help="ω_h of eq. (3.9) [rad/s]")
     g.add_argument("--f-h", type=float, default=None, help="f_h = ω_h/2π [Hz]")

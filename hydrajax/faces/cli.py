@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from hydrajax import __version__
@@ -25,15 +26,39 @@ COMMANDS = {
 }
 
 
+def plain_text(text: str) -> str:
+    """Docstring markup as a terminal shows it: ``x`` and :func:`x` become x."""
+    return re.sub(r":\w+:`~?([^`]+)`", r"\1", text).replace("``", "")
+
+
+class _PlainFormatter(argparse.HelpFormatter):
+    """Help text without docstring markup, wrapped after the markup is removed
+    (descriptions and option help come from the command modules' docstrings)."""
+
+    def _fill_text(self, text, width, indent):
+        return super()._fill_text(plain_text(text), width, indent)
+
+    def _split_lines(self, text, width):
+        return super()._split_lines(plain_text(text), width)
+
+
+class _PlainParser(argparse.ArgumentParser):
+    """An argument parser that formats its help with :class:`_PlainFormatter`."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _PlainFormatter)
+        super().__init__(*args, **kwargs)
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser; the sub-parser of ``command`` (if one of :data:`COMMANDS`) is built
     by its module, every other command is listed by name and help only."""
-    parser = argparse.ArgumentParser(
+    parser = _PlainParser(
         prog="hydrajax",
         description="Simulate, sweep, fit and diagnose electro-hydraulic servo systems.",
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_PlainParser)
     for name, (module, help_line) in COMMANDS.items():
         if name == command:
             importlib.import_module(module).register(sub)

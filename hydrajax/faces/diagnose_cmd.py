@@ -45,15 +45,20 @@ def register(subparsers) -> None:
     p.add_argument("data", type=Path, help="time-series CSV (t, xv, xp, P1, P2) or bench folder")
     p.add_argument("--rig", type=Path, default=None, help="rig TOML (required for a CSV)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--effects", default=None,
+    p.add_argument("--effects", default=None, metavar="NAMES",
                    help="comma-separated candidate names (default: the whole library)")
-    p.add_argument("--supply-pressure", default="2980 psi", help="bench: P_S (default 2980 psi)")
-    p.add_argument("--flow-pressure-drop", default="1000 psi",
-                   help="bench: valve drop of the flow test (default 1000 psi)")
-    p.add_argument("--rated-current", default="25 mA", help="bench: rated current (default 25 mA)")
-    p.add_argument("--substeps", type=int, default=None,
-                   help="time series: RK4 steps per sample interval in the fits (default: "
-                        "8, more for a coarse sampling of a fast rig)")
+    p.add_argument("--supply-pressure", default="2980 psi", metavar="PRESSURE",
+                   help="bench folder: supply pressure P_S of the tests, a quantity with units "
+                        "or a number in Pa (e.g. '2980 psi', '20.5 MPa'; default 2980 psi)")
+    p.add_argument("--flow-pressure-drop", default="1000 psi", metavar="PRESSURE",
+                   help="bench folder: valve pressure drop of the flow-gain test, with units "
+                        "or in Pa (default 1000 psi)")
+    p.add_argument("--rated-current", default="25 mA", metavar="CURRENT",
+                   help="bench folder: rated current of the servovalve, with units or in A "
+                        "(e.g. '25 mA'; default 25 mA)")
+    p.add_argument("--substeps", type=int, default=None, metavar="N",
+                   help="time-series CSV: RK4 steps per sample interval in the fits (default "
+                        "8; more for a coarse sampling of a fast rig)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run_diagnose)
 
@@ -119,7 +124,8 @@ def _run_bench(args, names):
 
 def _print(rep):
     print(f"effect: {rep['effect']}; added: {rep['effects']}")
-    print(f"gap before {rep['gap_before']:.4g}, after {rep['gap_after']:.4g} (held-out)")
+    print(f"gap before {rep['gap_before']:.4g} σ, after {rep['gap_after']:.4g} σ "
+          "(held-out rms residual in noise standard deviations; 1 σ = the noise floor)")
     for w in rep["where"]:
         print("  " + w["statement"])
     for w in rep.get("warnings", []):

@@ -25,6 +25,7 @@ from .._checks import ParameterError
 from ..io.errors import DataError
 from ..io.json_files import write_json
 from ..io.schema import ConfigError, read_toml
+from ..units import unit_suffix
 from ..workflows import actuator
 from ..workflows.fitting import servovalve_bench
 from .figures.actuator import actuator_fit_figure
@@ -69,11 +70,15 @@ def _bench_report(bench, out: Path, figures: bool) -> None:
     if figures:
         bench_fit_figures(out / "figures", bench)
     print(bench.result.summary())
-    cf = bench.closed_form
+    cf, result = bench.closed_form, bench.result
     if cf is not None:
-        print(f"closed form (4.13, 4.14, 4.16): K = {float(cf.flow_gain):.6g}, "
-              f"x0 = {float(cf.null_opening):.6g} A, k = {float(cf.leakage_gain):.6g}; "
-              "rms " + ", ".join(f"{n}: {v:.4g}" for n, v in bench.closed_form_rms.items()))
+        unit = dict(zip(result.names, result.units))
+        curve_unit = dict(zip(result.channel_names, result.channel_units))
+        print(f"closed form (4.13, 4.14, 4.16): K = {float(cf.flow_gain):.6g}{unit_suffix(unit['K'])}, "
+              f"x0 = {float(cf.null_opening):.6g}{unit_suffix(unit['x0'])}, "
+              f"k = {float(cf.leakage_gain):.6g}{unit_suffix(unit['k'])}; rms misfit "
+              + ", ".join(f"{n}: {v:.4g}{unit_suffix(curve_unit[n])}"
+                          for n, v in bench.closed_form_rms.items()))
     else:
         print(f"closed form (4.13, 4.14, 4.16) not available: {bench.closed_form_error}")
     print(f"wrote {out / 'model.toml'}")

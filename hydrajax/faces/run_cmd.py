@@ -16,6 +16,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..units import unit_suffix
 from ..workflows.sweep import SweepSpecError, plan_sweep, run_sweep
 from ..workflows.sweep.models import REQUIRED, get_model
 from ..workflows.sweep.ray_backend import run_sweep_ray
@@ -164,6 +165,7 @@ def run(args) -> int:
           + (f" ({rate:.2f} scenarios/s)" if rate else " (all chunks resumed)"))
     for name, h in s["headline"].items():
         if "max" in h:
-            print(f"{name}: min {h['min']:.4g}, max {h['max']:.4g} {h['units']} at {h['argmax']}"
+            print(f"{name}: min {h['min']:.4g}{unit_suffix(h['units'])}, max {h['max']:.4g}"
+                  f"{unit_suffix(h['units'])} at {h['argmax']}"
                   + (f"; periodicity <= {h['max_periodicity']:.1e}" if "max_periodicity" in h else ""))
     return 0

@@ -7,5 +7,5 @@ from .simulate import (
     simulate_batch as simulate_batch,
     stack as stack,
 )
-from .solver import SolverSettings as SolverSettings
+from .solver import SolverSettings as SolverSettings, ToleranceWarning as ToleranceWarning
 from .status import Status as Status, describe as describe

@@ -6,13 +6,14 @@ loader converts them to SI with each parameter's declared unit.
 
 from __future__ import annotations
 
+import warnings
 from typing import Annotated, Literal
 
 import pydantic
 from pydantic import ConfigDict, Field, StrictBool, StrictFloat, StrictInt, StrictStr
 
 from ...io.schema import Strict
-from ...kernel.solver import SOLVERS
+from ...kernel.solver import SOLVERS, ToleranceWarning, tolerance_problem, tolerance_warning
 
 Quantity = StrictFloat | StrictInt | StrictStr
 Value = StrictBool | StrictFloat | StrictInt | StrictStr
@@ -26,6 +27,26 @@ class SolverConfig(Strict):
     atol: StrictFloat = Field(gt=0)
     max_steps: StrictInt = Field(gt=0)
     dt0: Quantity | None = None
+
+    @pydantic.field_validator("rtol", "atol", mode="before")
+    @classmethod
+    def _plain_number(cls, value):
+        if isinstance(value, str):
+            raise ValueError("tolerances are plain numbers without units: rtol is relative "
+                             "and atol applies to the states scaled to order one "
+                             f"(positions over S/2, pressures over P_S) (got {value!r})")
+        return value
+
+    @pydantic.field_validator("rtol", "atol")
+    @classmethod
+    def _resolvable(cls, value, info):
+        problem = tolerance_problem(info.field_name, value)
+        if problem is not None:
+            raise ValueError(problem)
+        advice = tolerance_warning(info.field_name, value)
+        if advice is not None:
+            warnings.warn(f"[solver] {advice}", ToleranceWarning, stacklevel=2)
+        return value
 
 
 class TimeConfig(Strict):

@@ -24,7 +24,7 @@ def save(fig, plt, out_dir: Path, stem: str, tight: bool = True) -> list[Path]:
         fig.tight_layout()
     for ext in ("png", "pdf"):
         path = out_dir / f"{stem}.{ext}"
-        fig.savefig(path, dpi=150)
+        fig.savefig(path, dpi=150, bbox_inches="tight")  # nothing clipped at the edge
         paths.append(path)
     plt.close(fig)
     return paths

@@ -45,7 +45,7 @@ def trajectory_error_nominal(ds, out_dir: Path) -> list[Path]:
         ax2.plot(phase, e, label=c)
     ax1.set_ylabel("position [m]")
     ax2.set_ylabel("tracking error x_p − x_d [m]")
-    ax2.set_xlabel("t/T over the last simulated period [1]")
+    ax2.set_xlabel("t/T over the last simulated period")
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)

@@ -54,7 +54,7 @@ def time_series_figures(folder: Path, data, rep) -> None:
     axes[0].set_title("measured vs baseline vs augmented (shaded: held-out segment)")
     axes[-1].set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(folder / "overlay.png", dpi=DPI)
+    fig.savefig(folder / "overlay.png", dpi=DPI, bbox_inches="tight")
     plt.close(fig)
     where_figure(folder, rep)
 
@@ -70,11 +70,13 @@ def where_figure(folder: Path, rep) -> None:
     ax.barh(y - 0.2, [100 * f["energy_share"] for f in w], 0.4, label="residual energy")
     ax.barh(y + 0.2, [100 * f["sample_share"] for f in w], 0.4, label="samples")
     ax.set_yticks(y, [f"{f['channel']}: {f['region']}" for f in w], fontsize=7)
-    ax.set_xlabel("%")
+    ax.set_xlabel("share of the channel's residual energy, and of its samples [%]")
+    ax.set_title("where the residual lies: regions holding more of the residual energy "
+                 "than of the samples", fontsize=9)
     ax.legend(fontsize=8)
     ax.invert_yaxis()
     fig.tight_layout()
-    fig.savefig(folder / "where.png", dpi=DPI)
+    fig.savefig(folder / "where.png", dpi=DPI, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -99,6 +101,6 @@ def bench_figures(folder: Path, curves: dict, rep) -> None:
             ax.set_ylabel(f"{name} [{u}]")
         axes[0, j].legend(fontsize=7, markerscale=8)
     fig.tight_layout()
-    fig.savefig(folder / "bench_diagnosis.png", dpi=DPI)
+    fig.savefig(folder / "bench_diagnosis.png", dpi=DPI, bbox_inches="tight")
     plt.close(fig)
     where_figure(folder, rep)

@@ -52,8 +52,10 @@ def sensitivities_figure(folder: Path, x, sensitivities: dict) -> list[Path]:
         a1.plot(ma * x, sensitivities[k], label=k.replace("dQ_S/dln", "θ ∂Q_S/∂"))
     for k in ("dP_L/dlnx0", "dP_L/dlnk"):
         a2.plot(ma * x, sensitivities[k], label=k.replace("dP_L/dln", "θ ∂P_L/∂"))
-    a1.set_ylabel("[m³/s]")
-    a2.set_ylabel("[Pa]")
+    a1.set_ylabel("θ ∂Q_S/∂θ [m³/s]")
+    a2.set_ylabel("θ ∂P_L/∂θ [Pa]")
+    a1.set_title("internal leakage Q_S: sensitivity to each parameter θ", fontsize=9)
+    a2.set_title("blocked-port load pressure P_L: sensitivity to each parameter θ", fontsize=9)
     for a in (a1, a2):
         a.set_xlabel("input current [mA]")
         a.legend(fontsize=8)

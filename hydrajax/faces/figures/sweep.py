@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ...units import unit_suffix
 from ..config import axis_value
 from . import bulk_modulus_robustness, valve_accuracy
 from ._plot import pyplot, save
@@ -22,10 +23,15 @@ ANALYSIS_FIGURES: dict[str, Callable[[object, Path], list[Path]]] = {
 }
 
 
+def _symbol(ds, name: str) -> str:
+    """How a person writes the variable: its ``long_name`` (``f/f_h``), else its name."""
+    return ds[name].attrs.get("long_name", name)
+
+
 def _label(ds, name: str) -> str:
-    var = ds[name]
-    unit = var.attrs.get("units", "")
-    return f"{name} [{unit}]" if unit else name
+    """Axis label: the symbol, with the unit in brackets unless dimensionless."""
+    unit = ds[name].attrs.get("units", "")
+    return _symbol(ds, name) + (f" [{unit}]" if unit_suffix(unit) else "")
 
 
 def _selected(ds, select: dict):
@@ -51,18 +57,20 @@ def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
             x = np.asarray(sub[fig_cfg.x].values, float).ravel()
             y = np.asarray(sub[metric].values, float).ravel()
             order = np.argsort(x)
-            label = metric if entry is None else f"{metric}, {entry}"
+            label = _symbol(ds, metric) + ("" if entry is None else f", {entry}")
             ax.plot(x[order], y[order], styles[mi % len(styles)], label=label)
     ax.set_xlabel(_label(ds, fig_cfg.x))
+    symbols = ", ".join(_symbol(ds, m) for m in fig_cfg.metrics)
     units = {ds[m].attrs.get("units", "") for m in fig_cfg.metrics}
-    ax.set_ylabel(", ".join(fig_cfg.metrics) + (f" [{units.pop()}]" if len(units) == 1 else ""))
+    unit = units.pop() if len(units) == 1 else ""
+    ax.set_ylabel(symbols + (f" [{unit}]" if unit_suffix(unit) else ""))
     if fig_cfg.logx:
         ax.set_xscale("log")
     if fig_cfg.logy:
         ax.set_yscale("log")
     ax.grid(True, alpha=0.3)
     ax.legend()
-    ax.set_title(fig_cfg.title or ", ".join(fig_cfg.metrics), fontsize=9)
+    ax.set_title(fig_cfg.title or symbols, fontsize=9)
     return save(fig, plt, out_dir, fig_cfg.file)
 
 
@@ -75,7 +83,7 @@ def trace_figure(ds, fig_cfg, out_dir: Path, select: dict, models: list[str]) ->
         name = f"{fig_cfg.output}_{m}"
         ax.plot(sub["phase"].values, sub[name].values, label=m)
     unit = ds[f"{fig_cfg.output}_{models[0]}"].attrs.get("units", "")
-    ax.set_xlabel("t/T over the last period [1]")
+    ax.set_xlabel("t/T over the last period")
     ax.set_ylabel(f"{fig_cfg.output} [{unit}]")
     chosen = ", ".join(f"{d} = {_fmt(sub[d].values, sub[d].attrs.get('units', ''))}" for d in select)
     ax.set_title((fig_cfg.title or fig_cfg.output) + (f"\n(scenario: {chosen})" if chosen else ""),

@@ -56,8 +56,8 @@ def typical_response(ds, out_dir: Path, *, f_over_fh: float, set_label: str | No
             if name in s:
                 ax.plot(phase, 1e3 * s[name].values, style, label=label)
         e = float(s["e_inf"]) if "e_inf" in s else float("nan")
-        ax.set_title(f"{lap}: e_inf = {e:.3f}", fontsize=9)
-        ax.set_xlabel("t/T over the last period [1]")
+        ax.set_title(f"{lap}: e_∞ = {e:.3f}", fontsize=9)
+        ax.set_xlabel("t/T over the last period")
         ax.set_ylabel("Q_L [L/s]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
@@ -80,15 +80,15 @@ def errors_vs_frequency(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "
             for k, s in enumerate(ds["set"].values):
                 sub = ds.sel(set=s, lap=lap)
                 mk = markers[k % len(markers)]
-                ax.plot(x, sub[ei].values, "-" + mk, ms=3, lw=1, label=f"e_inf, set {s}")
+                ax.plot(x, sub[ei].values, "-" + mk, ms=3, lw=1, label=f"e_∞, set {s}")
                 ax.plot(x, sub[e2].values, ":" + mk, ms=3, lw=1, label=f"e_2, set {s}")
             ax.axhline(bound, color="k", lw=0.8, ls="--")
             ax.axvline(1 / 3, color="grey", lw=0.8, ls="--")
             ax.set_xscale("log")
-            ax.set_xlabel("f/f_h [1]")
+            ax.set_xlabel("f/f_h")
             ax.set_title(f"{lap} valve, {label}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
-        axes[0].set_ylabel("relative error of Q_L [1]")
+        axes[0].set_ylabel("relative error of Q_L")
         axes[1].legend(fontsize=6, ncol=2)
         fig.suptitle("Errors of the simplified valve model (3.3) over the Table 3.1 sets "
                      f"(cf. thesis Fig. {'3.4' if lap.startswith('under') else '3.6'}); missing points: "
@@ -143,11 +143,11 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
         ax.contour(lf, chart.zeta, e, levels=[bound], colors="r", linewidths=1.6)
         ax.set_title(f"ε/L = {chart.lap_ratio[k]:+.2f}", fontsize=9)
         if k % cols == 0:
-            ax.set_ylabel("ζ_h [1]")
+            ax.set_ylabel("ζ_h")
         if k // cols == rows - 1:
             ax.set_xlabel("log10(f/f_h)")
-    fig.colorbar(cs, ax=axes.ravel().tolist(), label="log10 e_inf")
-    fig.suptitle(f"e_inf of the simplified valve model; red: e_inf = {100 * bound:g} %", fontsize=9)
+    fig.colorbar(cs, ax=axes.ravel().tolist(), label="log₁₀ e_∞")
+    fig.suptitle(f"e_∞ of the simplified valve model; red: e_∞ = {100 * bound:g} %", fontsize=9)
     paths = save(fig, plt, out_dir, stem, tight=False)
     # The frequency limit over (ζ_h, ε/L).
     lim = np.array([[chart.limit(z, lr, bound)["f_over_fh"] for lr in chart.lap_ratio] for z in chart.zeta])
@@ -156,7 +156,7 @@ def chart_contours(ds, out_dir: Path, *, bound: float = 0.10, stem: str = "accur
     c = ax.contour(chart.lap_ratio, chart.zeta, lim, levels=[0.1, 0.2, 1 / 3, 0.5], colors="w", linewidths=0.7)
     ax.clabel(c, fontsize=7, fmt=lambda v: f"{v:.2f}")
     fig.colorbar(cs, label=f"largest f/f_h with e_inf <= {100 * bound:g} %")
-    ax.set_xlabel("lap ratio ε/L [1] (< 0 overlapped, > 0 underlapped)")
-    ax.set_ylabel("ζ_h [1]")
+    ax.set_xlabel("lap ratio ε/L (< 0 overlapped, > 0 underlapped)")
+    ax.set_ylabel("ζ_h")
     ax.set_title("A-priori accuracy chart (constant chamber volumes, eq. 3.6)", fontsize=9)
     return paths + save(fig, plt, out_dir, stem + "_limit")

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...systems.tracking_loop import TrackingLoop
-from ..sweep.models import REQUIRED, AbstractModelBuilder, ParamSpec, register_model
+from ..sweep.models import REQUIRED, AbstractModelBuilder, Derived, ParamSpec, register_model
 from . import loop
 
 _KP, _KV = loop.gains()
@@ -48,8 +48,8 @@ class _Chapter5Family(AbstractModelBuilder):
         return 1.0 / self._reference(p)[1]
 
     def derived(self, p):
-        return {"beta_ratio": (p["cylinder.bulk_modulus"] / loop.NOMINAL_BULK_MODULUS, "1",
-                               "β/β_nom (β_nom = 6.9e8 Pa)")}
+        return {"beta_ratio": Derived(p["cylinder.bulk_modulus"] / loop.NOMINAL_BULK_MODULUS,
+                                      "1", "β/β_nom (β_nom = 6.9e8 Pa)", "β/β_nom")}
 
     def cost_hint(self, p):
         return np.asarray(p["cylinder.bulk_modulus"], float)  # steps grow with β

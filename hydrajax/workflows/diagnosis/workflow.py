@@ -79,7 +79,7 @@ def _progress(say):
             note = "" if bool(c.fit.converged) else \
                 f" (not converged in {int(c.fit.num_steps)} steps)"
             say(f"  refit {name}: dBIC {c.delta_bic:.4g}, held-out dchi2 "
-                f"{c.delta_chi2_heldout:.4g}, gap {c.evaluation.gap_heldout:.4g}{note}")
+                f"{c.delta_chi2_heldout:.4g}, gap {c.evaluation.gap_heldout:.4g} σ{note}")
     return watch
 
 

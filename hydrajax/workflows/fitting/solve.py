@@ -39,6 +39,7 @@ import optimistix as optx
 from jaxtyping import Array
 
 from ..._checks import ParameterError, positive
+from ...units import unit_suffix
 from .parameters import FitParameter, ParameterSet
 
 #: A parameter is unidentifiable when more than this share of its squared unit
@@ -101,6 +102,7 @@ class FitResult(eqx.Module):
     Attributes:
         names, units: parameter names and SI units (static).
         channel_names: channel names (static).
+        channel_units: the channels' SI units, in ``channel_names`` order (static).
         estimates: fitted θ, shape (..., p), in ``units``.
         initial: starting θ, shape (..., p).
         standard_errors: √diag(covariance), ``inf`` for unidentifiable parameters.
@@ -125,6 +127,7 @@ class FitResult(eqx.Module):
     names: tuple = eqx.field(static=True)
     units: tuple = eqx.field(static=True)
     channel_names: tuple = eqx.field(static=True)
+    channel_units: tuple = eqx.field(static=True)
     estimates: Array
     initial: Array
     standard_errors: Array
@@ -184,6 +187,7 @@ class FitResult(eqx.Module):
             "rank": int(self.rank),
             "unidentifiable": list(self.unidentifiable),
             "channel_rms": {k: float(v) for k, v in self.channel_rms.items()},
+            "channel_units": dict(zip(self.channel_names, self.channel_units)),
         }
 
     def summary(self) -> str:
@@ -196,11 +200,12 @@ class FitResult(eqx.Module):
                                  np.asarray(self.at_bound)):
             rel = f" ({100 * s / abs(v):.3g} %)" if np.isfinite(s) and v != 0 else ""
             flag = "  [at bound]" if b else ""
-            lines.append(f"  {n:>10s} = {v:.6g} ± {s:.3g} {u}{rel}{flag}")
+            lines.append(f"  {n:>10s} = {v:.6g} ± {s:.3g}{unit_suffix(u)}{rel}{flag}")
         if self.unidentifiable:
             lines.append("  not identifiable from these data: " + ", ".join(self.unidentifiable))
+        units = dict(zip(self.channel_names, self.channel_units))
         for k, v in self.channel_rms.items():
-            lines.append(f"  rms misfit {k}: {float(v):.4g}")
+            lines.append(f"  rms misfit {k}: {float(v):.4g}{unit_suffix(units[k])}")
         return "\n".join(lines)
 
 
@@ -275,6 +280,7 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
     code = sol.result._value
     return FitResult(
         names=pset.names, units=pset.units, channel_names=tuple(c.name for c in channels),
+        channel_units=tuple(c.unit for c in channels),
         estimates=theta, initial=jnp.asarray(theta0, float), standard_errors=se,
         covariance=cov, correlation=corr, identifiable=ident,
         at_bound=pset.near_bound(theta), singular_values=sv, rank=rank, residuals=r,

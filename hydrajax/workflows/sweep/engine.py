@@ -346,6 +346,8 @@ def assemble(plan: SweepPlan, raw: dict, digest: str):
         flat[plan.order] = arr[:n]
         vi = info[name]
         attrs = {"units": vi.unit, "description": vi.description}
+        if vi.symbol:
+            attrs["long_name"] = vi.symbol
         if name.startswith("status_"):
             attrs["flag_values"] = [int(s) for s in Status]
             attrs["flag_meanings"] = " ".join(s.name.lower() for s in Status)

@@ -9,12 +9,13 @@ compiles; it is also usable on its own (e.g. for finite differences).
 from __future__ import annotations
 
 import dataclasses
+import warnings
 
 import diffrax
 import jax
 import jax.numpy as jnp
 
-from ...kernel import SolverSettings, Status, simulate
+from ...kernel import SolverSettings, Status, ToleranceWarning, simulate
 from .metrics import get_metric
 from .models import get_model
 from .spec import SweepSpec
@@ -22,11 +23,13 @@ from .spec import SweepSpec
 
 @dataclasses.dataclass(frozen=True)
 class VariableInfo:
-    """Unit, description and extra dimensions of one result variable."""
+    """Unit, description, extra dimensions and symbol (``""``: none) of one result
+    variable."""
 
     unit: str
     description: str
     dims: tuple[str, ...] = ()
+    symbol: str = ""
 
 
 def sensitivity_paths(spec: SweepSpec) -> tuple[str, ...]:
@@ -61,13 +64,14 @@ def variable_info(spec: SweepSpec) -> dict[str, VariableInfo]:
                                                      "(0 = success; see flag_meanings)")
         info[f"num_steps_{m.name}"] = VariableInfo("1", f"solver steps of model {m.name}")
     first = get_model(spec.models[0].builder)
-    for name, (_, unit, desc) in first.derived(_model_params(spec, spec.models[0],
-                                                             _placeholder(spec))).items():
-        info[name] = VariableInfo(unit, desc)
+    for name, d in first.derived(_model_params(spec, spec.models[0],
+                                               _placeholder(spec))).items():
+        info[name] = VariableInfo(d.unit, d.description, symbol=d.symbol)
     units = _output_units(spec)
     for ms in spec.metrics:
         kind = get_metric(ms.kind)
-        info[ms.name] = VariableInfo(kind.unit(ms.options, units), kind.describe(ms.options))
+        info[ms.name] = VariableInfo(kind.unit(ms.options, units), kind.describe(ms.options),
+                                     symbol=kind.symbol(ms.options))
         info[f"periodicity_{ms.name}"] = VariableInfo(
             "1", f"|{ms.name}(last {spec.time.metric_periods} periods) − {ms.name}(previous "
                  f"{spec.time.metric_periods})| / |{ms.name}(last)|")
@@ -133,8 +137,10 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
     saved = jnp.arange(n - 1 - 2 * w, n, dtype=float)
     m_saved = grid.saved_points
     sens_paths = sensitivity_paths(spec)
-    settings = SolverSettings(spec.solver.name, spec.solver.rtol, spec.solver.atol,
-                              spec.solver.max_steps, spec.solver.dt0)
+    with warnings.catch_warnings():  # the configuration's validation has warned already
+        warnings.simplefilter("ignore", ToleranceWarning)
+        settings = SolverSettings(spec.solver.name, spec.solver.rtol, spec.solver.atol,
+                                  spec.solver.max_steps, spec.solver.dt0)
     adjoint = diffrax.ForwardMode() if sens_paths else None
     needed = {}
     for ms in spec.metrics:
@@ -165,8 +171,8 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
                 if out in spec.traces:
                     result[f"{out}_{m.name}"] = jnp.where(ok[m.name], y[m_saved - 1 - ppp:], jnp.nan)
         first = get_model(spec.models[0].builder)
-        for name, (value, _, _) in first.derived(_model_params(spec, spec.models[0], theta)).items():
-            result[name] = jnp.asarray(value, float)
+        for name, d in first.derived(_model_params(spec, spec.models[0], theta)).items():
+            result[name] = jnp.asarray(d.value, float)
         for ms in spec.metrics:
             kind = get_metric(ms.kind)
             good = jnp.all(jnp.stack([ok[mod] for mod, _ in kind.needs(ms.options)]))

@@ -42,7 +42,7 @@ from ...systems import (
     hydraulic_damping_ratio,
     hydraulic_natural_frequency,
 )
-from ..sweep.models import REQUIRED, ParamSpec, register_model
+from ..sweep.models import REQUIRED, Derived, ParamSpec, register_model
 from ..sweep.models.valve_cylinder import PARAMETERS as _BASE
 from ..sweep.models.valve_cylinder import first_offender, AbstractOpenLoopFamily
 
@@ -135,16 +135,18 @@ class _Ch3Family(AbstractOpenLoopFamily):
         out = dict(super().derived(p))
         a, beta, m, vt = (p["cylinder.area"], p["cylinder.bulk_modulus"], p["load.mass"],
                           p["cylinder.total_volume"])
-        out["omega_h"] = (hydraulic_natural_frequency(a, beta, m, vt), "rad/s", "ω_h = 2A√(β/(m V_t)), eq. (3.9)")
-        out["zeta_h"] = (hydraulic_damping_ratio(a, beta, m, vt, self.leakage(p),
-                                                 p["valve.flow_pressure_coefficient"]),
-                         "1", "ζ_h = (R_ip + K_c)/A·√(βm/V_t), eq. (3.9)")
-        out["leakage_coefficient"] = (self.leakage(p),
-                                      "m^3/(s Pa)", "R_ip used (given, or from ζ_h)")
+        out["omega_h"] = Derived(hydraulic_natural_frequency(a, beta, m, vt), "rad/s",
+                                 "ω_h = 2A√(β/(m V_t)), eq. (3.9)", "ω_h")
+        out["zeta_h"] = Derived(hydraulic_damping_ratio(a, beta, m, vt, self.leakage(p),
+                                                        p["valve.flow_pressure_coefficient"]),
+                                "1", "ζ_h = (R_ip + K_c)/A·√(βm/V_t), eq. (3.9)", "ζ_h")
+        out["leakage_coefficient"] = Derived(self.leakage(p), "m^3/(s Pa)",
+                                             "R_ip used (given, or from ζ_h)", "R_ip")
         d = self.quasi_static_travel(p)
-        out["centred_start"] = (-d / 2, "m", "−D/2: the centred start (D: quasi-static travel over "
-                                             "half a period, eq. 3.3 at P_L = 0)")
-        out["stroke_use"] = (d / p["cylinder.stroke"], "1", "D/S: quasi-static travel over the stroke")
+        out["centred_start"] = Derived(-d / 2, "m", "−D/2: the centred start (D: quasi-static "
+                                       "travel over half a period, eq. 3.3 at P_L = 0)", "−D/2")
+        out["stroke_use"] = Derived(d / p["cylinder.stroke"], "1",
+                                    "D/S: quasi-static travel over the stroke", "D/S")
         return out
 
     def components(self, p):

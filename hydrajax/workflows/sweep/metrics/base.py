@@ -43,6 +43,10 @@ class AbstractMetric(abc.ABC):
     def describe(self, opts: MetricOptions) -> str:
         return type(self).__name__
 
+    def symbol(self, opts: MetricOptions) -> str:
+        """How a person writes the metric (``"e_∞"``); ``""``: its configured name."""
+        return ""
+
 
 #: The metric kinds by name.
 METRICS: Registry[AbstractMetric] = Registry("metric kind")

@@ -50,6 +50,9 @@ class RelativeError(AbstractMetric):
         p = "∞" if opts.order == "inf" else "2"
         return f"e_{p} of {opts.output}: {opts.model} against {opts.reference}"
 
+    def symbol(self, opts):
+        return "e_∞" if opts.order == "inf" else "e_2"
+
 
 class SignalNormOptions(MetricOptions):
     """Options of ``max_abs`` and ``rms``: the ``output`` of ``model``."""

@@ -8,6 +8,7 @@ from . import valve_cylinder as valve_cylinder  # noqa: F401  (registers its bui
 from .base import (
     REQUIRED as REQUIRED,
     AbstractModelBuilder as AbstractModelBuilder,
+    Derived as Derived,
     ParamSpec as ParamSpec,
     get_model as get_model,
     model_names as model_names,

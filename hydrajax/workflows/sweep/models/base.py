@@ -16,10 +16,22 @@ from __future__ import annotations
 import abc
 import dataclasses
 from collections.abc import Mapping
+from typing import NamedTuple
 
 import numpy as np
 
 from ...._registry import Registry
+
+
+class Derived(NamedTuple):
+    """A derived per-scenario quantity: ``value`` [``unit``], what it is, and the
+    symbol a person writes for it (``"f/f_h"``), used as the variable's
+    ``long_name`` and in figure labels."""
+
+    value: object
+    unit: str
+    description: str
+    symbol: str
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,8 +106,8 @@ class AbstractModelBuilder(abc.ABC):
         Returns ``(path, message)`` pairs; empty when consistent."""
         return []
 
-    def derived(self, params: Mapping[str, object]) -> dict[str, tuple[object, str, str]]:
-        """Derived per-scenario quantities: name -> (value, unit, description)."""
+    def derived(self, params: Mapping[str, object]) -> dict[str, Derived]:
+        """Derived per-scenario quantities by name."""
         return {}
 
     def cost_hint(self, params: Mapping[str, np.ndarray]) -> np.ndarray:

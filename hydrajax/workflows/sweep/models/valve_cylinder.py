@@ -33,7 +33,7 @@ from ....components import (
     UnifiedProportionalValve,
 )
 from ....systems import IncompressibleSystem, ValveCylinderSystem, hydraulic_natural_frequency
-from .base import REQUIRED, AbstractModelBuilder, ParamSpec, register_model
+from .base import REQUIRED, AbstractModelBuilder, Derived, ParamSpec, register_model
 
 #: The parameters of the open-loop valve–cylinder family, by path.
 PARAMETERS = {
@@ -100,14 +100,15 @@ class AbstractOpenLoopFamily(AbstractModelBuilder):
         fh = self.natural_frequency(p)
         f = self.excitation_frequency(p)
         return {
-            "excitation_frequency": (f, "Hz", "f, spool-command frequency"),
-            "frequency_ratio": (f / fh, "1", "f/f_h, frequency over the hydraulic natural frequency"),
-            "natural_frequency": (fh, "Hz", "f_h = ω_h/2π, eq. (3.9)"),
+            "excitation_frequency": Derived(f, "Hz", "spool-command frequency", "f"),
+            "frequency_ratio": Derived(f / fh, "1", "frequency over the hydraulic natural "
+                                                    "frequency", "f/f_h"),
+            "natural_frequency": Derived(fh, "Hz", "f_h = ω_h/2π, eq. (3.9)", "f_h"),
         }
 
     def cost_hint(self, p):
         # Steps ∝ (duration)·max(f_h, f) = periods·max(f_h/f, 1): low f/f_h costs most.
-        ratio = np.asarray(self.derived(p)["frequency_ratio"][0], float)
+        ratio = np.asarray(self.derived(p)["frequency_ratio"].value, float)
         return np.maximum(1.0 / ratio, 1.0)
 
     @staticmethod
