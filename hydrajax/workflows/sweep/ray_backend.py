@@ -18,6 +18,8 @@ Multi-machine use::
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 import signal
 import time
@@ -42,7 +44,18 @@ from .engine import (
 from .scenario import make_scenario_function, varying_paths
 from .store import WorkStore
 
-_COMPILED: dict = {}  # per worker process: (digest, chunk size) -> CompiledSweep
+@dataclasses.dataclass(frozen=True)
+class _SpecKey:
+    """A spec keyed by its digest (equal digests: the same sweep), hashable for the cache."""
+
+    digest: str
+    spec: object = dataclasses.field(compare=False, hash=False)
+
+
+@functools.lru_cache(maxsize=4)
+def _compiled(key: _SpecKey, chunk_size: int) -> CompiledSweep:
+    """The compiled chunk function of a sweep, built once per worker process."""
+    return compile_plan(plan_sweep(key.spec, chunk_size=chunk_size, devices=1))
 
 
 def _run_chunk(spec, chunk_size: int, out_dir: str, meta: dict, k: int, kill_once: str | None):
@@ -56,13 +69,11 @@ def _run_chunk(spec, chunk_size: int, out_dir: str, meta: dict, k: int, kill_onc
         else:  # fault injection: this worker dies mid-task, as a lost node would
             os.kill(os.getpid(), signal.SIGKILL)
     plan = plan_sweep(spec, chunk_size=chunk_size, devices=1)
-    key = (meta["digest"], chunk_size)
-    compile_seconds = 0.0
-    if key not in _COMPILED:
-        _COMPILED[key] = compile_plan(plan)
-        compile_seconds = _COMPILED[key].compile_seconds
+    misses = _compiled.cache_info().misses
+    compiled = _compiled(_SpecKey(meta["digest"], spec), chunk_size)
+    compile_seconds = compiled.compile_seconds if _compiled.cache_info().misses > misses else 0.0
     start = time.perf_counter()
-    out = jax.block_until_ready(_COMPILED[key].call(chunk_inputs(plan, k)))
+    out = jax.block_until_ready(compiled.call(chunk_inputs(plan, k)))
     WorkStore(Path(out_dir), meta).write_chunk(k, {n: np.asarray(v) for n, v in out.items()})
     return k, compile_seconds, time.perf_counter() - start, os.getpid()
 
