@@ -69,7 +69,7 @@ class Block:
     info: str  # the fence's info string: "console", "python", "toml", ""
     text: str
     check: dict | None  # the parsed check comment, None without one
-    followed_by: str  # the text between this block and the next fence
+    followed_by: str  # the first paragraph after the block (check comments removed)
 
     @property
     def where(self) -> str:
@@ -125,8 +125,8 @@ def read_blocks(document: Path) -> list[Block]:
     blocks = []
     for n, (start, end, info, body, check) in enumerate(raw):
         following_end = raw[n + 1][0] if n + 1 < len(raw) else len(lines)
-        between = "\n".join(lines[end + 1:following_end])
-        blocks.append(Block(document, start + 1, info, body, check, between))
+        between = strip_comments("\n".join(lines[end + 1:following_end])).strip()
+        blocks.append(Block(document, start + 1, info, body, check, between.split("\n\n")[0]))
     return blocks
 
 
@@ -134,10 +134,10 @@ def shows_output(block: Block) -> bool:
     """Whether ``block`` shows what something prints (such blocks must be checked).
 
     Shell blocks with a ``$ `` command followed by lines that are not commands,
-    and ``python`` blocks that the text below them says something "prints".
+    and ``python`` blocks followed by a paragraph that says what they print.
     """
     if block.info == "python":
-        return bool(re.search(r"\bprints:?\s*$", strip_comments(block.followed_by).strip()))
+        return bool(re.search(r"\bprints?\b", block.followed_by))
     if block.info not in ("", "console", "bash", "sh", "shell"):
         return False
     return any(command_output for _, command_output in split_commands(block.text))

@@ -3,9 +3,10 @@
 The examples are read from the markdown (see ``doc_examples``); each session of
 blocks is one test. Sessions that take minutes are marked ``expensive``.
 Set ``HYDRAJAX_DOCS_RECORD=DIR`` to keep what each session printed, with wall
-times, in ``DIR/<session>.txt``.
+times, in ``DIR/<session>.json``.
 """
 
+import json
 import os
 from pathlib import Path
 
@@ -70,9 +71,24 @@ def test_shown_output(session, tmp_path):
     ran = dx.run_session(SESSIONS[session], tmp_path, timeout_s=3600)
     record = os.environ.get("HYDRAJAX_DOCS_RECORD")
     if record:
-        out = Path(record) / f"{session.replace('::', '__')}.txt"
+        out = Path(record) / f"{session.replace('::', '__')}.json"
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text("\n\n".join(f"{r.report()}\n--- printed:\n" + "\n".join(r.printed)
-                                   for r in ran) + "\n", encoding="utf-8")
+        out.write_text(json.dumps([{"where": r.block.where, "command": r.command, "report": r.report(),
+                                    "wall_s": r.wall_s, "printed": r.printed} for r in ran], indent=1),
+                       encoding="utf-8")
     problems = [r.report() for r in ran if r.problem() is not None]
     assert not problems, "\n\n".join(problems)
+
+
+def test_blocks_and_check_comments_are_read(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("text\n\n<!-- check: session=s; rtol=1e-3; expensive -->\n```console\n$ echo 1\n1\n```\n"
+                    "\n```python\nprint(2)\n```\n\nprints\n\n```\n2\n```\n", encoding="utf-8")
+    console, snippet, output = dx.read_blocks(page)
+    assert (console.line, console.info, console.check) == (4, "console", {"session": "s", "rtol": "1e-3",
+                                                                          "expensive": True})
+    assert console.rtol == 1e-3 and dx.shows_output(console)
+    assert snippet.check is None and snippet.followed_by == "prints" and dx.shows_output(snippet)
+    assert output.info == "" and not dx.shows_output(output)
+    with pytest.raises(ValueError, match="unknown check key 'tol'"):
+        dx.parse_check("session=s; tol=1", "page.md:1")
