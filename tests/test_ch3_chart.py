@@ -13,6 +13,7 @@ import xarray as xr
 
 from hydrajax.faces.cli import main
 from hydrajax.faces.config import load_config
+from hydrajax.workflows.sweep.analyses import apply_analyses
 from hydrajax.workflows.valve_accuracy import AccuracyChart, ChartQueryError, chart_summary, query_chart
 
 ZETA = np.array([0.1, 0.5, 1.5])
@@ -88,6 +89,13 @@ def test_chart_summary_grid(chart_ds):
     s = chart_summary(chart_ds, bound=0.2)
     assert s["f_ratio_at_bound"][1][2] == pytest.approx(f_limit(0.5, 0.2, 0.2), rel=1e-12)
     assert s["f_ratio_at_bound_status"][1][2] == "crossed"
+
+
+def test_chart_config_summary_is_the_chart_grid(chart_ds):
+    # the analysis sweeps/ch3_chart.toml names, applied as the sweep engine applies it
+    spec = load_config(Path(__file__).resolve().parents[1] / "sweeps" / "ch3_chart.toml").spec
+    s = apply_analyses(spec.analyses, chart_ds, {})
+    np.testing.assert_equal(s, chart_summary(chart_ds))  # checked against the closed form above
 
 
 def test_cli_reads_stored_chart(stored, capsys):

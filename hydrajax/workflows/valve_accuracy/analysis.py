@@ -304,7 +304,6 @@ def query_chart(chart: AccuracyChart, *, zeta: float, lap_ratio: float, bound: f
     return res
 
 
-@register_analysis("ch3_chart")
 def load_chart(path) -> AccuracyChart:
     """The chart stored by ``hydrajax run sweeps/ch3_chart.toml`` in the result folder
     ``path`` (or its ``results.zarr``)."""
@@ -322,6 +321,7 @@ def load_chart(path) -> AccuracyChart:
     return AccuracyChart.from_dataset(ds)
 
 
+@register_analysis("ch3_chart")
 def chart_summary(ds, bound: float = THESIS_BOUND) -> dict:
     """summary.json keys of the chart sweep: f/f_h at ``bound`` over (ζ_h, ε/L)."""
     chart = AccuracyChart.from_dataset(ds)
