@@ -130,6 +130,20 @@ def read_blocks(document: Path) -> list[Block]:
     return blocks
 
 
+def indented_commands(document: Path) -> list[str]:
+    """``FILE:LINE`` of ``$ `` commands in indented (unfenced) code blocks.
+
+    Such blocks cannot carry a check comment; an example with output must be fenced.
+    """
+    found, fenced = [], False
+    for n, line in enumerate(document.read_text(encoding="utf-8").splitlines(), 1):
+        if _FENCE.match(line) or (fenced and line.strip() == "```"):
+            fenced = not fenced
+        elif not fenced and re.match(r"^ {4,}\$ ", line):
+            found.append(f"{document.name}:{n}")
+    return found
+
+
 def shows_output(block: Block) -> bool:
     """Whether ``block`` shows what something prints (such blocks must be checked).
 

@@ -21,6 +21,8 @@ def test_every_shown_output_is_checked():
     unchecked = [block.where for document in dx.DOCUMENTS for block in dx.read_blocks(document)
                  if dx.shows_output(block) and block.check is None]
     assert not unchecked, f"blocks that show output without a check comment: {unchecked}"
+    indented = [where for document in dx.DOCUMENTS for where in dx.indented_commands(document)]
+    assert not indented, f"'$ ' commands in indented blocks (fence them, with a check comment): {indented}"
 
 
 def test_checked_blocks_are_runnable():
@@ -90,5 +92,8 @@ def test_blocks_and_check_comments_are_read(tmp_path):
     assert console.rtol == 1e-3 and dx.shows_output(console)
     assert snippet.check is None and snippet.followed_by == "prints" and dx.shows_output(snippet)
     assert output.info == "" and not dx.shows_output(output)
+    assert dx.indented_commands(page) == []
+    page.write_text("text\n\n    $ hydrajax chart --zeta 0.6\n    zeta_h = 0.6\n", encoding="utf-8")
+    assert dx.indented_commands(page) == ["page.md:3"]
     with pytest.raises(ValueError, match="unknown check key 'tol'"):
         dx.parse_check("session=s; tol=1", "page.md:1")
