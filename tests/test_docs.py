@@ -65,7 +65,7 @@ def test_commands_are_split_at_prompts():
 
 def _param(name, blocks):
     expensive = any("expensive" in block.check for block in blocks)
-    return pytest.param(name, marks=[pytest.mark.expensive] if expensive else [], id=name)
+    return pytest.param(name, marks=[pytest.mark.expensive] if expensive else [], id=name.replace("::", ":"))
 
 
 @pytest.mark.parametrize("session", [_param(n, b) for n, b in SESSIONS.items()])
