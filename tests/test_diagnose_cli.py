@@ -28,7 +28,7 @@ def _csv(path, n=100, header="t,xv,xp,P1,P2", t=None, p=5e6, bad=None):
 
 
 def test_reads_good_file_and_rig(tmp_path):
-    d = read_time_series(_csv(tmp_path / "a.csv"), supply_pressure=1e7)
+    d = read_time_series(_csv(tmp_path / "a.csv"), RIG)
     assert d.t.size == 100
     rig = read_rig(_write(tmp_path / "rig.toml", RIG_TOML))
     assert rig.fit == ("valve.alpha", "cylinder.beta", "load.b") and rig.PS == 1e7
@@ -51,8 +51,39 @@ def _write(p, s):
 def test_bad_time_series_refused(tmp_path, kwargs, match):
     f = _csv(tmp_path / "bad.csv", **kwargs)
     with pytest.raises(DataError, match=match) as e:
-        read_time_series(f, supply_pressure=1e7)
+        read_time_series(f, RIG)
     assert str(f) in str(e.value)
+
+
+@pytest.mark.parametrize("bad, match", [
+    # one glitched position, 1000 m on a 0.2 m stroke
+    ((5, 2, "1000"), r"line 7, column 'xp': 1000.0 m is outside what the rig can produce, "
+                     r"expected \|xp\| <= S/2 \+ 0.05 S = 0.11 m \(stroke S = 0.2 m\)"),
+    # below vacuum, whether the record is absolute or gauge
+    ((9, 3, "-2e5"), r"line 11, column 'P1': -200000.0 Pa is outside .* -101325 Pa \(vacuum\)"),
+    # three times the 10 MPa supply
+    ((0, 4, "3e7"), r"line 2, column 'P2': 30000000.0 Pa is outside .* <= 2 P_S = 2e\+07 Pa"),
+])
+def test_values_no_rig_can_produce_are_refused_with_the_row(tmp_path, bad, match):
+    f = _csv(tmp_path / "glitch.csv", bad=bad)
+    with pytest.raises(DataError, match=match):
+        read_time_series(f, RIG)
+    read_time_series(f)  # without a rig the reader cannot know the range
+
+
+def test_every_out_of_range_row_is_counted(tmp_path):
+    f = _csv(tmp_path / "clipped.csv", p=-3e5)
+    with pytest.raises(DataError, match=r"line 2, column 'P1': .* \(100 rows in all\)"):
+        read_time_series(f, RIG)
+
+
+def test_glitched_record_is_refused_by_the_command(tmp_path, capsys):
+    rig = _write(tmp_path / "rig.toml", RIG_TOML)
+    f = _csv(tmp_path / "glitch.csv", bad=(5, 2, "1000"))
+    assert main(["diagnose", str(f), "--rig", str(rig), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "line 7, column 'xp': 1000.0 m is outside what the rig can produce" in err
+    assert not (tmp_path / "out").exists()
 
 
 def test_bad_rig_refused(tmp_path):

@@ -23,14 +23,26 @@ from .records import TimeSeries
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
 #: Fewer rows than this cannot support a baseline calibration plus candidates.
 MIN_SAMPLES = 50
+#: A measured position may lie this fraction of the stroke beyond an end stop (sensor
+#: noise and offset); farther out it is a glitch or a unit error.
+STROKE_MARGIN = 0.05
+#: No chamber pressure lies below vacuum: 0 Pa absolute, i.e. −1 atm if the record is gauge.
+PRESSURE_FLOOR = -101325.0
+#: A chamber pressure above this multiple of P_S is refused (intensification by a
+#: load can exceed P_S, but not by this much in a valve-controlled cylinder).
+PRESSURE_CEILING_FACTOR = 2.0
 
 
-def read_time_series(path, *, supply_pressure=None) -> TimeSeries:
+def read_time_series(path, rig: Rig | None = None) -> TimeSeries:
     """Read ``t, xv, xp, P1, P2`` (SI) from a CSV with a header row; extra columns are ignored.
 
     Refused: missing columns, unreadable or non-finite numbers, time not strictly
-    increasing (non-monotone or duplicated), fewer than ``MIN_SAMPLES`` rows, and
-    pressures that look like bar (all |P| < 1000 while ``supply_pressure`` > 1e5 Pa)."""
+    increasing (non-monotone or duplicated), fewer than ``MIN_SAMPLES`` rows. Given the
+    ``rig``, also values no rig can produce — a position beyond its stroke
+    (|xp| > S/2 + :data:`STROKE_MARGIN` S), a pressure below vacuum
+    (:data:`PRESSURE_FLOOR`) or above :data:`PRESSURE_CEILING_FACTOR` P_S — naming the
+    first such row and how many there are, and pressures that look like bar (all
+    |P| < 1000 while P_S > 1e5 Pa)."""
     path = Path(path)
     try:
         with open(path, newline="") as f:
@@ -63,14 +75,35 @@ def read_time_series(path, *, supply_pressure=None) -> TimeSeries:
         what = "duplicated" if dt[k] == 0 else "decreasing (non-monotone)"
         raise DataError(f"{path}, line {k + 3}, column 't': time {float(cols['t'][k + 1])!r} is {what} "
                         f"after {float(cols['t'][k])!r}; t must be strictly increasing")
-    if supply_pressure is not None and supply_pressure > 1e5:
+    if rig is not None:
+        _check_physical_range(path, cols, rig)
+    return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
+                      source=str(path))
+
+
+def _check_physical_range(path, cols, rig: Rig) -> None:
+    """Refuse values the rig cannot produce (see :func:`read_time_series`)."""
+    if rig.PS > 1e5:
         for c in ("P1", "P2"):
             if np.max(np.abs(cols[c])) < 1000.0:
                 raise DataError(f"{path}, column {c!r}: all |{c}| < 1000 while P_S = "
-                                f"{supply_pressure:.4g} Pa; the pressures look like bar — "
-                                "give them in Pa")
-    return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
-                      source=str(path))
+                                f"{rig.PS:.4g} Pa; the pressures look like bar — give them in Pa")
+    reach = rig.stroke / 2 + STROKE_MARGIN * rig.stroke
+    ceiling = PRESSURE_CEILING_FACTOR * rig.PS
+    ranges = {"xp": (-reach, reach, f"|xp| <= S/2 + {STROKE_MARGIN:g} S = {reach:.4g} m "
+                                    f"(stroke S = {rig.stroke:.4g} m)", "m"),
+              "P1": (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= P1 <= "
+                                              f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa"),
+              "P2": (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= P2 <= "
+                                              f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa")}
+    for c, (low, high, expected, unit) in ranges.items():
+        bad = np.flatnonzero((cols[c] < low) | (cols[c] > high))
+        if bad.size:
+            k = int(bad[0])
+            more = f" ({bad.size} rows in all)" if bad.size > 1 else ""
+            raise DataError(f"{path}, line {k + 2}, column {c!r}: {float(cols[c][k])!r} {unit} is "
+                            f"outside what the rig can produce, expected {expected}{more}; "
+                            "a glitch or a unit error — correct or remove the row")
 
 
 def _known_fit_names(names: tuple[str, ...]) -> tuple[str, ...]:

@@ -198,7 +198,7 @@ def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
     times. ``options.initial_state`` as for :func:`read_rig_model`; the status line
     names the solver status."""
     f = load(RigModelFile, model_path)
-    data = read_time_series(input_path, supply_pressure=f.rig.PS)
+    data = read_time_series(input_path, f.rig.rig())
     header, rows = read_csv_table(input_path)
     _, plant = _rig_model(f, model_path, data, options.initial_state)
     res = simulate(plant, jnp.asarray(data.t - data.t[0]), REFERENCE_SETTINGS)

@@ -138,10 +138,12 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
     for k, gap in (("baseline", rep["gap_before"]), ("final", rep["gap_after"])):
         worst = max(rep["integration_error"][k].values())
         if not worst <= max(INTEGRATION_TOLERANCE, INTEGRATION_SHARE * gap):
+            distance = (f"is up to {worst:.3g} sigma from" if np.isfinite(worst) else
+                        "diverged (non-finite values) where it should follow")
             rep["warnings"].append(
-                f"the {k} model's fixed-step prediction is up to {worst:.3g} sigma from a "
-                f"tight adaptive solve (held-out gap {gap:.3g}, substeps = {substeps}): "
-                "rerun with more substeps")
+                f"the {k} model's fixed-step prediction {distance} a tight adaptive solve "
+                f"(held-out gap {gap:.3g} sigma, substeps = {substeps}): rerun with more "
+                "substeps")
     return rep
 
 
@@ -154,7 +156,7 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
     ``rig`` (the :class:`~.rig.Rig`)."""
     rig = read_rig(rig_path)
-    data = read_time_series(data_path, supply_pressure=rig.PS)
+    data = read_time_series(data_path, rig)
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps, log=log)
     rep.update(record=data, rig=rig)
     return rep
