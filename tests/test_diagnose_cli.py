@@ -1,6 +1,7 @@
 """`hydrajax diagnose`: bad input is refused naming file, column or key, and problem."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -8,6 +9,7 @@ import pytest
 from hidden_effects import RIG, RIG_TOML as NOMINAL_RIG_TOML
 from hydrajax.faces.cli import main
 from hydrajax.io import ConfigError, DataError
+from hydrajax.workflows.diagnosis import generate, write_time_series
 from hydrajax.workflows.diagnosis.data import read_rig, read_time_series
 
 RIG_TOML = NOMINAL_RIG_TOML + """[fit]
@@ -157,3 +159,54 @@ def test_bad_options_refused(tmp_path, capsys):
                  "--initial-state", "model"]) == 2
     assert "model.toml: --initial-state model does not apply to a fitted servovalve model" in (
         capsys.readouterr().err)
+
+
+def test_dropouts_are_refused_by_default_and_skipped_when_asked(tmp_path):
+    """Empty and NaN cells (a logger's dropouts) and an all-empty row: refused naming the
+    line; with drop_bad_rows the other rows are kept, in order, and the lines listed."""
+    f = _csv(tmp_path / "dropouts.csv", n=60)
+    lines = f.read_text().splitlines()
+    lines[6] = lines[6].replace("1e-5", "", 1)        # empty xv on file line 7
+    lines[11] = lines[11].rsplit(",", 1)[0] + ",nan"  # NaN P2 on line 12
+    lines[20] = ",,,,"                                 # every cell empty on line 21
+    f.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"line 7, column 'xv': cannot read ''"):
+        read_time_series(f, RIG)
+    d = read_time_series(f, RIG, drop_bad_rows=True)
+    assert d.dropped_lines == (7, 12, 21)
+    kept = [k for k in range(60) if k + 2 not in (7, 12, 21)]
+    np.testing.assert_array_equal(d.t, np.arange(60)[kept] * 1e-3)
+
+
+def test_drop_bad_rows_does_not_apply_to_a_bench_folder(tmp_path, capsys):
+    folder = tmp_path / "bench"
+    folder.mkdir()
+    assert main(["diagnose", str(folder), "--out", str(tmp_path / "o"), "--drop-bad-rows"]) == 2
+    assert "--drop-bad-rows applies to a time-series CSV" in capsys.readouterr().err
+
+
+@pytest.mark.expensive
+def test_diagnosis_with_dropouts_skipped_still_names_the_hidden_overlap(tmp_path, capsys):
+    """The README's 30 µm overlap record with three dropout cells: refused as it stands,
+    diagnosed with --drop-bad-rows (same effect, lap within 3 µm), rows listed."""
+    rig = _write(tmp_path / "rig.toml", NOMINAL_RIG_TOML)
+    record = generate(read_rig(rig), "multisine", {"valve_lap": {"lap": -3e-5}}, seed=0,
+                      duration=0.8, rate=250.0)
+    f = tmp_path / "record.csv"
+    write_time_series(f, record)
+    lines = f.read_text().splitlines()
+    for k, column in ((30, 2), (90, 3), (150, 4)):
+        cells = lines[k].split(",")
+        cells[column] = "nan" if column != 3 else ""
+        lines[k] = ",".join(cells)
+    f.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    args = ["diagnose", str(f), "--rig", str(rig), "--out", str(out),
+            "--effects", "valve_lap,valve_leakage"]
+    assert main(args) == 2
+    assert main(args + ["--drop-bad-rows"]) == 0
+    assert "dropped 3 rows with empty or non-finite cells (lines 31, 91, 151)" in capsys.readouterr().out
+    rep = json.loads((out / "diagnosis.json").read_text())
+    assert rep["effect"] == "valve_lap"
+    assert rep["dropped_rows"] == {"count": 3, "lines": [31, 91, 151]}
+    assert rep["parameters"]["valve_lap.lap"]["value"] == pytest.approx(-3e-5, abs=3e-6)

@@ -35,7 +35,8 @@ from .figures.diagnosis import bench_figures, time_series_figures
 REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after",
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
-               "score_level", "bic_threshold", "substeps", "integration_error", "warnings")
+               "score_level", "bic_threshold", "substeps", "integration_error", "warnings",
+               "dropped_rows")
 
 
 def register(subparsers) -> None:
@@ -59,6 +60,9 @@ def register(subparsers) -> None:
     p.add_argument("--substeps", type=int, default=None, metavar="N",
                    help="time-series CSV: RK4 steps per sample interval in the fits (default "
                         "8; more for a coarse sampling of a fast rig)")
+    p.add_argument("--drop-bad-rows", action="store_true",
+                   help="time-series CSV: skip rows with an empty or non-finite (NaN, inf) cell "
+                        "instead of refusing the file; diagnosis.json lists them")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run_diagnose)
 
@@ -86,7 +90,7 @@ def _run_series(args, names):
     if args.substeps is not None and args.substeps < 1:
         raise ConfigError(f"--substeps {args.substeps}: expected an integer >= 1")
     rep = diagnose_record_file(args.data, args.rig, effects=names, substeps=args.substeps,
-                               log=print)
+                               drop_bad_rows=args.drop_bad_rows, log=print)
     out = Path(args.out)
     write_json(out / "diagnosis.json", _report(rep) | {"data": str(args.data),
                                                       "rig": str(args.rig),
@@ -106,6 +110,9 @@ def _quantity(option, value, unit):
 
 
 def _run_bench(args, names):
+    if args.drop_bad_rows:
+        raise ConfigError(f"{args.data}: --drop-bad-rows applies to a time-series CSV; a bench "
+                          "folder's curves are read whole")
     ps = _quantity("--supply-pressure", args.supply_pressure, "Pa")
     dpf = _quantity("--flow-pressure-drop", args.flow_pressure_drop, "Pa")
     rated = _quantity("--rated-current", args.rated_current, "A")

@@ -33,7 +33,7 @@ PRESSURE_FLOOR = -101325.0
 PRESSURE_CEILING_FACTOR = 2.0
 
 
-def read_time_series(path, rig: Rig | None = None) -> TimeSeries:
+def read_time_series(path, rig: Rig | None = None, *, drop_bad_rows: bool = False) -> TimeSeries:
     """Read ``t, xv, xp, P1, P2`` (SI) from a CSV with a header row; extra columns are ignored.
 
     Refused: missing columns, unreadable or non-finite numbers, time not strictly
@@ -42,46 +42,66 @@ def read_time_series(path, rig: Rig | None = None) -> TimeSeries:
     (|xp| > S/2 + :data:`STROKE_MARGIN` S), a pressure below vacuum
     (:data:`PRESSURE_FLOOR`) or above :data:`PRESSURE_CEILING_FACTOR` P_S — naming the
     first such row and how many there are, and pressures that look like bar (all
-    |P| < 1000 while P_S > 1e5 Pa)."""
+    |P| < 1000 while P_S > 1e5 Pa).
+
+    ``drop_bad_rows``: rows with an empty or non-finite (NaN, inf) cell in a required
+    column — a logger's dropouts — are skipped instead of refused; their file lines
+    are in ``TimeSeries.dropped_lines``. Unreadable text is refused either way."""
     path = Path(path)
     try:
         with open(path, newline="") as f:
-            table = [r for r in csv.reader(f) if any(c.strip() for c in r)]
+            table = [(line, r) for line, r in enumerate(csv.reader(f), start=1)
+                     if any(c.strip() for c in r) or len(r) > 1]  # ",,,," is a dropout row
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     if not table:
         raise DataError(f"{path}: empty file; expected a header row with columns "
                         f"{list(REQUIRED_COLUMNS)}")
-    header = [h.strip() for h in table[0]]
+    header = [h.strip() for h in table[0][1]]
     missing = [c for c in REQUIRED_COLUMNS if c not in header]
     if missing:
         raise DataError(f"{path}: missing column(s) {missing}; the header is {header}, expected "
                         f"at least {list(REQUIRED_COLUMNS)} (t [s], xv [m], xp [m], P1 [Pa], P2 [Pa])")
-    cols = {}
-    for c in REQUIRED_COLUMNS:
-        i = header.index(c)
-        vals = []
-        for line, row in enumerate(table[1:], start=2):
-            cell = row[i].strip() if i < len(row) else ""
-            vals.append(finite_number(cell, path, line, c, DataError))
-        cols[c] = np.asarray(vals)
-    n = cols["t"].size
+    index = [header.index(c) for c in REQUIRED_COLUMNS]
+    values, lines, dropped = [], [], []
+    for line, row in table[1:]:
+        cells = [row[i].strip() if i < len(row) else "" for i in index]
+        if drop_bad_rows and any(_is_dropout(cell) for cell in cells):
+            dropped.append(line)
+            continue
+        values.append([finite_number(cell, path, line, c, DataError)
+                       for cell, c in zip(cells, REQUIRED_COLUMNS)])
+        lines.append(line)
+    cols = dict(zip(REQUIRED_COLUMNS, np.asarray(values, float).reshape(-1, 5).T))
+    lines = np.asarray(lines, int)
+    n = lines.size
     if n < MIN_SAMPLES:
-        raise DataError(f"{path}: only {n} data rows; at least {MIN_SAMPLES} are needed to "
+        kept = f" after dropping {len(dropped)} bad rows" if dropped else ""
+        raise DataError(f"{path}: only {n} data rows{kept}; at least {MIN_SAMPLES} are needed to "
                         "calibrate the baseline and test candidates")
     dt = np.diff(cols["t"])
     if np.any(dt <= 0):
         k = int(np.argmax(dt <= 0))
         what = "duplicated" if dt[k] == 0 else "decreasing (non-monotone)"
-        raise DataError(f"{path}, line {k + 3}, column 't': time {float(cols['t'][k + 1])!r} is {what} "
-                        f"after {float(cols['t'][k])!r}; t must be strictly increasing")
+        raise DataError(f"{path}, line {lines[k + 1]}, column 't': time {float(cols['t'][k + 1])!r} "
+                        f"is {what} after {float(cols['t'][k])!r}; t must be strictly increasing")
     if rig is not None:
-        _check_physical_range(path, cols, rig)
+        _check_physical_range(path, cols, lines, rig)
     return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
-                      source=str(path))
+                      source=str(path), dropped_lines=tuple(dropped))
 
 
-def _check_physical_range(path, cols, rig: Rig) -> None:
+def _is_dropout(cell: str) -> bool:
+    """An empty cell, or one that reads as NaN or infinite."""
+    if not cell:
+        return True
+    try:
+        return not np.isfinite(float(cell))
+    except ValueError:
+        return False
+
+
+def _check_physical_range(path, cols, lines, rig: Rig) -> None:
     """Refuse values the rig cannot produce (see :func:`read_time_series`)."""
     if rig.PS > 1e5:
         for c in ("P1", "P2"):
@@ -101,8 +121,8 @@ def _check_physical_range(path, cols, rig: Rig) -> None:
         if bad.size:
             k = int(bad[0])
             more = f" ({bad.size} rows in all)" if bad.size > 1 else ""
-            raise DataError(f"{path}, line {k + 2}, column {c!r}: {float(cols[c][k])!r} {unit} is "
-                            f"outside what the rig can produce, expected {expected}{more}; "
+            raise DataError(f"{path}, line {lines[k]}, column {c!r}: {float(cols[c][k])!r} {unit} "
+                            f"is outside what the rig can produce, expected {expected}{more}; "
                             "a glitch or a unit error — correct or remove the row")
 
 

@@ -36,6 +36,7 @@ class TimeSeries:
         t [s], xv [m], xp [m], P1 [Pa], P2 [Pa]: equal-length 1-D arrays.
         source: where the data came from (file name or generator description).
         truth: for generated data, the hidden effects and strengths (else empty).
+        dropped_lines: file lines skipped as dropouts when read (empty or non-finite cells).
     """
 
     t: np.ndarray
@@ -45,6 +46,7 @@ class TimeSeries:
     P2: np.ndarray
     source: str = ""
     truth: dict = dataclasses.field(default_factory=dict)
+    dropped_lines: tuple[int, ...] = ()
 
     def __post_init__(self):
         n = np.size(self.t)
