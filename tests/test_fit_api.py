@@ -16,6 +16,7 @@ from hydrajax.workflows.fitting import (
     fit,
     fit_many,
     replace_channel_data,
+    stack_channels,
     time_series_channel,
 )
 
@@ -132,14 +133,35 @@ def test_internal_transform_round_trip(lower, upper, scale):
     np.testing.assert_allclose(p.theta_from_u(p.u_from_theta(theta)), theta, rtol=1e-12)
 
 
-def test_multistart_in_one_call(decay_fit):
+@pytest.mark.parametrize("strategy", ["vmap", "sequential", "auto"])
+def test_multistart_in_one_call(decay_fit, strategy):
+    """Each start's fit equals the single fit from that start, whichever way the batch runs."""
     starts = np.array([[1.0, 0.5, 0.0], [6.0, 4.0, -1.0], [0.5, 0.2, 1.0]])
     r = fit_many(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS,
-                 starts=starts)
+                 starts=starts, strategy=strategy)
     assert np.all(np.asarray(r.converged))
     np.testing.assert_allclose(r.estimates, np.broadcast_to(decay_fit.estimates, (3, 3)),
                                rtol=1e-7)
     np.testing.assert_allclose(r.initial, starts)
+    for i, start in enumerate(starts):
+        single = fit(START, PARAMS, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS,
+                     initial=start)
+        np.testing.assert_allclose(r.standard_errors[i], single.standard_errors, rtol=1e-7)
+        if strategy == "sequential":  # the same solve as fit(), step for step
+            assert int(r.num_steps[i]) == int(single.num_steps)
+    assert r[1].names == ("a", "b", "c") and r.channel_units == ("",)
+
+
+def test_batched_datasets_fit_sequentially_equal_vmapped():
+    """Two datasets (the second with other noise) in one call: both strategies agree."""
+    other = predict_decay(TRUE, T) + SIGMA * np.random.default_rng(9).standard_normal(T.shape)
+    chans = stack_channels([[Channel("y", predict_decay, T, OBS, SIGMA)],
+                            [Channel("y", predict_decay, T, other, SIGMA)]])
+    results = [fit_many(START, PARAMS, chans, SETTINGS, batched_channels=True, strategy=s)
+               for s in ("vmap", "sequential")]
+    np.testing.assert_allclose(results[0].estimates, results[1].estimates, rtol=1e-10)
+    np.testing.assert_allclose(results[0].cost, results[1].cost, rtol=1e-10)
+    assert not np.allclose(results[1].estimates[0], results[1].estimates[1])
 
 
 @pytest.mark.slow

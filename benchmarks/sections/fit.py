@@ -1,4 +1,4 @@
-"""Section ``fit``: leakage multi-start fit, one vmapped ``fit_many`` call against a Python loop of ``fit``.
+"""Section ``fit``: leakage multi-start fit, ``fit_many`` (its default strategy, and vmapped) against a Python loop of ``fit``.
 
 The Chapter 4 symmetric leakage model (K, x_0, k) on synthetic blocked-port
 curves (4 supply pressures × 101 inputs, 0.5 % noise), 256 starts log-uniform
@@ -45,6 +45,13 @@ def run(ctx, out):
     many = jax.block_until_ready(fit_many(model, params, channels, settings, starts=starts))
     many_s = time.perf_counter() - t0
 
+    jax.block_until_ready(fit_many(model, params, channels, settings, starts=starts,
+                                   strategy="vmap"))
+    t0 = time.perf_counter()
+    vmapped = jax.block_until_ready(fit_many(model, params, channels, settings, starts=starts,
+                                             strategy="vmap"))
+    vmap_s = time.perf_counter() - t0
+
     t0 = time.perf_counter()
     jax.block_until_ready(fit(model, params, channels, settings, initial=starts[0]))
     first_single = time.perf_counter() - t0
@@ -59,6 +66,12 @@ def run(ctx, out):
     best = best_fit(many)
     conv = np.asarray(many.converged)
     res = {"starts": n, "loop_starts": n_loop, "fit_many_s": many_s,
+           "fit_many_strategy": "sequential" if jax.default_backend() == "cpu" else "vmap",
+           "fit_many_vmap_s": vmap_s, "per_fit_vmap_ms": vmap_s / n * 1e3,
+           # over the starts both strategies converged from (the others stopped at max_steps)
+           "estimates_max_rel_dev_vmap_vs_default": float(np.max(np.abs(
+               (np.asarray(vmapped.estimates) / np.asarray(many.estimates) - 1)[
+                   np.asarray(vmapped.converged) & np.asarray(many.converged)]))),
            "fit_many_first_call_s": first_many, "fit_single_first_call_s": first_single,
            "loop_s": loop_s, "per_fit_many_ms": many_s / n * 1e3,
            "per_fit_loop_ms": loop_s / n_loop * 1e3,

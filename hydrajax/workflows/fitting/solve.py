@@ -349,21 +349,53 @@ def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, sett
 
 @eqx.filter_jit
 def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_starts,
-                  batch_channels):
-    in_axes = (0 if batch_starts else None, eqx.if_array(0) if batch_channels else None)
-    return eqx.filter_vmap(
-        lambda t, c: _fit_core(model, pset, c, settings, t, diagnostics),
-        in_axes=in_axes)(theta0, channels)
+                  batch_channels, strategy):
+    if strategy == "vmap":
+        in_axes = (0 if batch_starts else None, eqx.if_array(0) if batch_channels else None)
+        return eqx.filter_vmap(
+            lambda t, c: _fit_core(model, pset, c, settings, t, diagnostics),
+            in_axes=in_axes)(theta0, channels)
+    # "sequential": one fit after another inside the compiled program (lax.map), so no
+    # lane iterates on after it has converged while the slowest lane finishes
+    dynamic, static = eqx.partition(channels, eqx.is_array)
+
+    def one(x):
+        t, d = x
+        c = eqx.combine(d, static) if batch_channels else channels
+        out = _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics)
+        return eqx.filter(out, eqx.is_array)
+
+    xs = (theta0 if batch_starts else None, dynamic if batch_channels else None)
+    arrays = jax.lax.map(one, xs)
+    first = jax.tree.map(lambda a: a[0], xs)
+    shapes = eqx.filter_eval_shape(
+        lambda x: _fit_core(model, pset, eqx.combine(x[1], static) if batch_channels
+                            else channels, settings, x[0] if batch_starts else theta0,
+                            diagnostics), first)
+    rest = eqx.filter(shapes, lambda leaf: not isinstance(leaf, jax.ShapeDtypeStruct))
+    return eqx.combine(arrays, rest)
+
+
+#: How :func:`fit_many` runs its fits, by backend: on a CPU one after another inside
+#: one compiled call (a vmapped Levenberg–Marquardt loop runs every lane until the
+#: slowest converges: 14× slower than a loop of :func:`fit` on 256 leakage starts);
+#: on an accelerator as one vmapped call.
+STRATEGY_BY_BACKEND = {"cpu": "sequential"}
 
 
 def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
-             batched_channels: bool = False, diagnostics: bool = True) -> FitResult:
-    """Many fits in one compiled, vmapped call.
+             batched_channels: bool = False, diagnostics: bool = True,
+             strategy: str = "auto") -> FitResult:
+    """Many fits in one compiled call.
 
     Args:
         starts: starting points (b, p) (multi-start), or ``None`` for the model's values.
         batched_channels: ``channels`` are stacked datasets (see
             :func:`stack_channels`), leading axis b; each row is fitted on its own.
+        strategy: ``"vmap"`` (all fits as lanes of one vectorised solve),
+            ``"sequential"`` (one after another, ``lax.map``) or ``"auto"``
+            (:data:`STRATEGY_BY_BACKEND` for the default backend, else ``"vmap"``).
+            The estimates agree to rounding either way.
 
     Returns:
         a :class:`FitResult` with a leading batch axis; ``result[i]`` is one fit and
@@ -371,12 +403,17 @@ def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
     """
     if starts is None and not batched_channels:
         raise ParameterError("fit_many: give starts (b, p) and/or batched_channels=True")
+    if strategy == "auto":
+        strategy = STRATEGY_BY_BACKEND.get(jax.default_backend(), "vmap")
+    if strategy not in ("vmap", "sequential"):
+        raise ParameterError(f"fit_many: strategy {strategy!r}: expected 'auto', 'vmap' or "
+                             "'sequential'")
     pset, channels, theta0 = _prepare(model, parameters, channels, starts)
     if starts is not None and theta0.ndim != 2:
         raise ParameterError(f"fit_many: starts must have shape (b, {len(pset)}), got "
                              f"{theta0.shape}")
     return _fit_many_jit(_arrays(model), pset, channels, settings, theta0, diagnostics,
-                         starts is not None, batched_channels)
+                         starts is not None, batched_channels, strategy)
 
 
 def best_fit(results: FitResult) -> FitResult:
