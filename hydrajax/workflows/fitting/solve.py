@@ -359,19 +359,14 @@ def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_st
     # lane iterates on after it has converged while the slowest lane finishes
     dynamic, static = eqx.partition(channels, eqx.is_array)
 
-    def one(x):
+    def solve(x):
         t, d = x
         c = eqx.combine(d, static) if batch_channels else channels
-        out = _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics)
-        return eqx.filter(out, eqx.is_array)
+        return _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics)
 
     xs = (theta0 if batch_starts else None, dynamic if batch_channels else None)
-    arrays = jax.lax.map(one, xs)
-    first = jax.tree.map(lambda a: a[0], xs)
-    shapes = eqx.filter_eval_shape(
-        lambda x: _fit_core(model, pset, eqx.combine(x[1], static) if batch_channels
-                            else channels, settings, x[0] if batch_starts else theta0,
-                            diagnostics), first)
+    arrays = jax.lax.map(lambda x: eqx.filter(solve(x), eqx.is_array), xs)
+    shapes = eqx.filter_eval_shape(solve, jax.tree.map(lambda a: a[0], xs))
     rest = eqx.filter(shapes, lambda leaf: not isinstance(leaf, jax.ShapeDtypeStruct))
     return eqx.combine(arrays, rest)
 
