@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hydrajax.workflows.fitting import FitSettings, best_fit, fit, fit_many
+from hydrajax.workflows.fitting.solve import default_strategy
 from hydrajax.workflows.fitting import leakage as lk
 
 from suite import section
@@ -66,7 +67,7 @@ def run(ctx, out):
     best = best_fit(many)
     conv = np.asarray(many.converged)
     res = {"starts": n, "loop_starts": n_loop, "fit_many_s": many_s,
-           "fit_many_strategy": "sequential" if jax.default_backend() == "cpu" else "vmap",
+           "fit_many_strategy": default_strategy(),
            "fit_many_vmap_s": vmap_s, "per_fit_vmap_ms": vmap_s / n * 1e3,
            # over the starts both strategies converged from (the others stopped at max_steps)
            "estimates_max_rel_dev_vmap_vs_default": float(np.max(np.abs(

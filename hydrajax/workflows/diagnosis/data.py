@@ -111,11 +111,10 @@ def _check_physical_range(path, cols, lines, rig: Rig) -> None:
     reach = rig.stroke / 2 + STROKE_MARGIN * rig.stroke
     ceiling = PRESSURE_CEILING_FACTOR * rig.PS
     ranges = {"xp": (-reach, reach, f"|xp| <= S/2 + {STROKE_MARGIN:g} S = {reach:.4g} m "
-                                    f"(stroke S = {rig.stroke:.4g} m)", "m"),
-              "P1": (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= P1 <= "
-                                              f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa"),
-              "P2": (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= P2 <= "
-                                              f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa")}
+                                    f"(stroke S = {rig.stroke:.4g} m)", "m")}
+    for c in ("P1", "P2"):
+        ranges[c] = (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= {c} <= "
+                                              f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa")
     for c, (low, high, expected, unit) in ranges.items():
         bad = np.flatnonzero((cols[c] < low) | (cols[c] > high))
         if bad.size:

@@ -364,11 +364,15 @@ def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_st
         c = eqx.combine(d, static) if batch_channels else channels
         return _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics)
 
+    rest = []  # the non-array part of the result, kept from the map's single trace
+
+    def body(x):
+        arrays, static_out = eqx.partition(solve(x), eqx.is_array)
+        rest.append(static_out)
+        return arrays
+
     xs = (theta0 if batch_starts else None, dynamic if batch_channels else None)
-    arrays = jax.lax.map(lambda x: eqx.filter(solve(x), eqx.is_array), xs)
-    shapes = eqx.filter_eval_shape(solve, jax.tree.map(lambda a: a[0], xs))
-    rest = eqx.filter(shapes, lambda leaf: not isinstance(leaf, jax.ShapeDtypeStruct))
-    return eqx.combine(arrays, rest)
+    return eqx.combine(jax.lax.map(body, xs), rest[0])
 
 
 #: How :func:`fit_many` runs its fits, by backend: on a CPU one after another inside
@@ -376,6 +380,11 @@ def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_st
 #: slowest converges: 14× slower than a loop of :func:`fit` on 256 leakage starts);
 #: on an accelerator as one vmapped call.
 STRATEGY_BY_BACKEND = {"cpu": "sequential"}
+
+
+def default_strategy() -> str:
+    """The strategy ``fit_many(strategy="auto")`` uses on the default backend."""
+    return STRATEGY_BY_BACKEND.get(jax.default_backend(), "vmap")
 
 
 def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
@@ -399,7 +408,7 @@ def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
     if starts is None and not batched_channels:
         raise ParameterError("fit_many: give starts (b, p) and/or batched_channels=True")
     if strategy == "auto":
-        strategy = STRATEGY_BY_BACKEND.get(jax.default_backend(), "vmap")
+        strategy = default_strategy()
     if strategy not in ("vmap", "sequential"):
         raise ParameterError(f"fit_many: strategy {strategy!r}: expected 'auto', 'vmap' or "
                              "'sequential'")
