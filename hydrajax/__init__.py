@@ -15,9 +15,22 @@ Layers, each importing only those before it:
 
 Leaves any layer may use: :mod:`.io` (files), :mod:`.units` (pint), ``_checks``
 (parameter checks) and ``_registry`` (named registries).
+
+Equinox's runtime checks (which diffrax puts on save times and the first step)
+return NaN instead of calling back to Python: importing the package sets
+``EQX_ON_ERROR=nan`` unless the environment already sets it or equinox is
+already imported. A failed check then ends as a ``non_finite`` status, and the
+compiled programs have no host callbacks, so they can be stored
+(:mod:`hydrajax.kernel.program_cache`).
 """
 
-import jax as _jax
+import os as _os
+import sys as _sys
+
+if "equinox" not in _sys.modules:
+    _os.environ.setdefault("EQX_ON_ERROR", "nan")
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

@@ -14,6 +14,7 @@ import re
 import sys
 
 from hydrajax import __version__
+from hydrajax.kernel import devices, program_cache
 
 #: The commands, in the order ``--help`` lists them: name -> (module, one-line help).
 COMMANDS = {
@@ -24,6 +25,10 @@ COMMANDS = {
               "a-priori accuracy of the simplified valve model from the stored chart"),
     "diagnose": ("hydrajax.faces.diagnose_cmd", "find the effect the model is missing"),
 }
+
+#: Commands that compile programs: they take ``--no-cache`` and use the program
+#: cache (:mod:`hydrajax.kernel.program_cache`) and every CPU core otherwise.
+COMPILING = ("run", "fit", "predict", "diagnose")
 
 
 def plain_text(text: str) -> str:
@@ -62,6 +67,12 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     for name, (module, help_line) in COMMANDS.items():
         if name == command:
             importlib.import_module(module).register(sub)
+            if name in COMPILING:
+                sub.choices[name].add_argument(
+                    "--no-cache", action="store_true",
+                    help="compile every program afresh and store nothing (default: load and "
+                         f"store compiled programs in ${program_cache.FOLDER_VARIABLE}, else "
+                         "~/.cache/hydrajax)")
         else:
             sub.add_parser(name, help=help_line, add_help=False)
     return parser
@@ -78,7 +89,15 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    if args.command not in COMPILING:
+        return int(args.func(args) or 0)
+    devices.use_host_cores()
+    folder = None if args.no_cache else program_cache.enable()
+    with program_cache.CacheUse() as use:
+        code = int(args.func(args) or 0)
+    if folder is not None and args.command != "run":  # run's summary names its one program
+        print(f"[hydrajax {args.command}] compiled programs: {use.describe()}", file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":

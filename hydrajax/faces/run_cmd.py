@@ -17,11 +17,16 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..units import unit_suffix
-from ..workflows.sweep import SweepSpecError, plan_sweep, run_sweep
+from ..workflows.sweep import OutputFolderBusy, SweepSpecError, plan_sweep, run_sweep
 from ..workflows.sweep.models import REQUIRED, get_model
 from ..workflows.sweep.ray_backend import run_sweep_ray
 from .config import ConfigError, load_config
 from .figures.sweep import make_figures
+
+
+#: How the ``wall time`` line names where the chunk program came from.
+PROGRAM_SOURCES = {"cache": "program from the cache", "compiled": "compiled, now cached",
+                   "cache (recompiled)": "traced program from the cache, compiled again"}
 
 
 def register(subparsers) -> None:
@@ -38,8 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--smoke", action="store_true",
                    help="quick check: every axis cut to its first and last entries, [smoke] overrides")
     p.add_argument("--devices", type=int, default=None,
-                   help="local devices to shard scenarios over (default: all; on CPU set "
-                        "XLA_FLAGS=--xla_force_host_platform_device_count=N)")
+                   help="local devices to shard scenarios over (default: all; on a CPU-only "
+                        "machine one per core)")
     p.add_argument("--ray", metavar="ADDRESS", default=None,
                    help="run chunks as Ray tasks on the cluster at ADDRESS ('auto' for a "
                         "cluster started with `ray start`, 'local' for a new local one); "
@@ -131,14 +136,18 @@ def run(args) -> int:
     stem = args.config.stem + ("" if models is None else "-" + "-".join(models))
     out = args.out or Path("results") / (stem + ("-smoke" if args.smoke else ""))
     print(plan.describe(), file=sys.stderr)
-    print(f"[hydrajax run] compiling ({plan.chunk_size} scenarios per call) ...", file=sys.stderr,
-          flush=True)
+    print(f"[hydrajax run] preparing the program ({plan.chunk_size} scenarios per call) ...",
+          file=sys.stderr, flush=True)
     progress = _Progress(plan.n_scenarios)
     try:
         if args.ray is not None:
             outcome = _run_on_ray(plan, out, args, progress)
         else:
             outcome = run_sweep(plan, out, on_chunk=progress)
+    except OutputFolderBusy as err:
+        progress.close()
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         progress.close()
         print(f"\ninterrupted: finished chunks are kept in {out / 'work'}; run the same "
@@ -161,7 +170,8 @@ def run(args) -> int:
           + "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in c.items())
                       for m, c in s["status"]["per_model"].items()))
     rate = s["scenarios_per_s"]
-    print(f"wall time: compile {wt['compile']:.1f} s, run {wt['run']:.1f} s"
+    print(f"wall time: compile {wt['compile']:.1f} s ({PROGRAM_SOURCES.get(s['program']['source'], s['program']['source'])}), "
+          f"run {wt['run']:.1f} s"
           + (f" ({rate:.2f} scenarios/s)" if rate else " (all chunks resumed)"))
     for name, h in s["headline"].items():
         if "max" in h:

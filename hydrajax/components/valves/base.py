@@ -18,13 +18,15 @@ import abc
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import ArrayLike
 
 from ..orifice import orifice_pressure_factor
 from ..supply import Supply
 
-#: Direction of each chamber's supply opening for positive spool travel.
-CHAMBER_DIRECTION = jnp.array([1.0, -1.0])
+#: Direction of each chamber's supply opening for positive spool travel (a NumPy
+#: constant: importing the package must not start JAX's backends).
+CHAMBER_DIRECTION = np.array([1.0, -1.0])
 
 
 class AbstractValve(eqx.Module):

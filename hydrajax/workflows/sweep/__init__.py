@@ -29,6 +29,7 @@ from .engine import (
 )
 from .grid import Grid as Grid, expand as expand
 from .scenario import make_scenario_function as make_scenario_function
+from .store import OutputFolderBusy as OutputFolderBusy, output_lock as output_lock
 from .spec import (
     Axis as Axis,
     MetricSpec as MetricSpec,

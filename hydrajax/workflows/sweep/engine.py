@@ -23,6 +23,7 @@ from ... import __version__
 from ..._checks import ParameterError
 from ...io.json_files import write_json
 from ...kernel import Status
+from ...kernel.program_cache import compile_program
 from ...kernel.status import describe as describe_status
 from .analyses import ANALYSES, apply_analyses
 from .grid import Grid, expand
@@ -30,13 +31,15 @@ from .models import get_model
 from .scenario import (
     _model_params,
     _placeholder,
+    fixed_inputs,
     make_scenario_function,
     sensitivity_paths,
+    structure,
     variable_info,
     varying_paths,
 )
 from .spec import SweepSpec, SweepSpecError
-from .store import WorkStore, write_results
+from .store import WorkStore, output_lock, write_results
 
 #: Largest default chunk per device. Bigger chunks make every lane wait longer
 #: for the slowest one (lanes are sorted by cost to limit that), but on CPU the
@@ -193,43 +196,67 @@ def _bytes_per_scenario(spec: SweepSpec) -> int:
 
 @dataclasses.dataclass
 class CompiledSweep:
-    """The one compiled chunk function of a plan."""
+    """The one compiled chunk function of a plan.
+
+    Attributes:
+        call: ``call(inputs) -> outputs`` for one chunk (inputs: :func:`chunk_inputs`).
+        out_info: ``jax.ShapeDtypeStruct`` of each output.
+        compile_seconds: wall time to get ``call`` (trace + compile, or the load) [s].
+        traces: times the scenario function was traced (0 when loaded from the cache).
+        source: where the program came from (:attr:`hydrajax.kernel.program_cache.Program.source`).
+        key: its cache key (``None`` with the cache off).
+    """
 
     call: Callable
     out_info: dict
     compile_seconds: float
     traces: int
+    source: str = "compiled"
+    key: str | None = None
 
 
 def compile_plan(plan: SweepPlan) -> CompiledSweep:
-    """Trace and compile the chunk function once (AOT), sharded over devices."""
+    """The chunk function, sharded over the plan's devices: loaded from the program
+    cache (:mod:`hydrajax.kernel.program_cache`) when it is enabled and holds this
+    structure, else traced and compiled once (AOT) and stored.
+
+    Its inputs are the per-scenario values of the varying paths (batched) and
+    the :func:`~.scenario.fixed_inputs` (shared), so the key is the sweep's
+    :func:`~.scenario.structure`, the chunk size and the device count: other
+    parameter or axis values reuse the program."""
     counter = [0]
-    fn = jax.vmap(make_scenario_function(plan.spec, counter))
+    fn = jax.vmap(make_scenario_function(plan.spec, counter), in_axes=(0, None))
     paths = varying_paths(plan.spec)
-    example = {p: jax.ShapeDtypeStruct((plan.chunk_size,), jnp.float64) for p in paths}
-    start = time.perf_counter()
+    fixed = fixed_inputs(plan.spec)
+    example = ({p: jax.ShapeDtypeStruct((plan.chunk_size,), jnp.float64) for p in paths},
+               {k: jax.ShapeDtypeStruct((), jnp.float64) for k in fixed})
+    shardings = {}
     if len(plan.devices) > 1:
         mesh = Mesh(np.asarray(plan.devices), ("scenario",))
-        spec = PartitionSpec("scenario")
-        fn = jax.shard_map(fn, mesh=mesh, in_specs=spec, out_specs=spec, check_vma=False)
-        sharding = NamedSharding(mesh, spec)
-        jitted = jax.jit(fn, in_shardings=sharding, out_shardings=sharding)
+        batched, shared = PartitionSpec("scenario"), PartitionSpec()
+        fn = jax.shard_map(fn, mesh=mesh, in_specs=(batched, shared), out_specs=batched,
+                           check_vma=False)
+        shardings = {"in_shardings": (NamedSharding(mesh, batched), NamedSharding(mesh, shared)),
+                     "out_shardings": NamedSharding(mesh, batched)}
 
-        def place(x):
+        def place(x, sharding):
             return jax.device_put(x, sharding)
     else:
-        jitted = jax.jit(fn)
-
-        def place(x):
+        def place(x, sharding):
             return x
-    traced = jitted.trace(example)
-    compiled = traced.lower().compile()
-    seconds = time.perf_counter() - start
+    jitted = jax.jit(fn, **shardings)
+    key_parts = {"program": "sweep chunk", "structure": structure(plan.spec),
+                 "chunk_size": plan.chunk_size, "devices": len(plan.devices),
+                 "varying": list(paths), "fixed": sorted(fixed)}
+    program = compile_program(key_parts, jitted, *example, **shardings)
+    in_shardings = shardings.get("in_shardings", (None, None))
+    fixed_values = {k: place(np.float64(v), in_shardings[1]) for k, v in fixed.items()}
 
     def call(inputs):
-        return compiled({k: place(v) for k, v in inputs.items()})
+        return program.call({k: place(v, in_shardings[0]) for k, v in inputs.items()}, fixed_values)
 
-    return CompiledSweep(call, traced.out_info, seconds, counter[0])
+    return CompiledSweep(call, program.out_info, program.seconds, counter[0], program.source,
+                         program.key)
 
 
 @dataclasses.dataclass
@@ -265,16 +292,23 @@ def run_sweep(plan: SweepPlan, out_dir: str | Path | None = None, *,
     of scenarios finished so far. ``max_chunks`` stops after computing that many
     chunks (an interrupted run, for tests); the results are then not assembled
     and ``dataset`` is ``None``. ``compiled`` reuses the result of
-    :func:`compile_plan` for the same plan (compile time is then not counted)."""
+    :func:`compile_plan` for the same plan (compile time is then not counted).
+
+    While it runs, ``out_dir`` is locked (:func:`~.store.output_lock`): a second
+    process started on the same folder raises :class:`~.store.OutputFolderBusy`."""
+    if out_dir is None:
+        return _run_sweep(plan, None, on_chunk, max_chunks, compiled)
+    with output_lock(out_dir):
+        return _run_sweep(plan, Path(out_dir), on_chunk, max_chunks, compiled)
+
+
+def _run_sweep(plan, out_dir, on_chunk, max_chunks, compiled) -> SweepOutcome:
     t_start = time.perf_counter()
     digest = plan.spec.digest(versions())
     meta = {"digest": digest, "chunk_size": plan.chunk_size, "n_chunks": plan.n_chunks,
             "n_scenarios": plan.n_scenarios, "order": plan.order.tolist()}
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
     if out_dir is not None and compiled is None and WorkStore.finished(out_dir, meta):
-        compiled = CompiledSweep(None, None, 0.0, 0)  # nothing left to compute
+        compiled = CompiledSweep(None, None, 0.0, 0, "none needed: all chunks resumed")
         store, resumed = WorkStore(out_dir, meta), True
         done = store.done()
     elif out_dir is not None:
@@ -405,6 +439,7 @@ def make_summary(plan, ds, digest, compiled, run_seconds, total_seconds, compute
         "shape": dict(zip([a.name for a in spec.axes], plan.grid.shape)),
         "status": {"all_models_ok": int(all_ok.sum()), "per_model": status},
         "wall_time_s": {"compile": compiled.compile_seconds, "run": run_seconds, "total": total_seconds},
+        "program": {"source": compiled.source, "key": compiled.key},
         "scenarios_computed": scenarios_computed,
         "scenarios_per_s": (scenarios_computed / run_seconds
                             if scenarios_computed and run_seconds > 0 else None),

@@ -42,7 +42,7 @@ from .engine import (
     versions,
 )
 from .scenario import make_scenario_function, varying_paths
-from .store import WorkStore
+from .store import WorkStore, output_lock
 
 @dataclasses.dataclass(frozen=True)
 class _SpecKey:
@@ -90,12 +90,16 @@ def run_sweep_ray(plan: SweepPlan, out_dir: str | Path, *, max_retries: int = 3,
     ``ray.init(...)``). Same store layout and results as :func:`run_sweep`.
 
     ``kill_once``: fault injection — if this file exists, the worker that first
-    runs chunk 0 deletes it and kills itself with SIGKILL (Ray then retries)."""
+    runs chunk 0 deletes it and kills itself with SIGKILL (Ray then retries).
+    ``out_dir`` is locked while it runs, as by :func:`run_sweep`."""
+    with output_lock(out_dir):
+        return _run_sweep_ray(plan, Path(out_dir), max_retries, on_chunk, kill_once)
+
+
+def _run_sweep_ray(plan, out_dir, max_retries, on_chunk, kill_once) -> SweepOutcome:
     import ray
 
     t_start = time.perf_counter()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     digest = plan.spec.digest(versions())
     meta = {"digest": digest, "chunk_size": plan.chunk_size, "n_chunks": plan.n_chunks,
             "n_scenarios": plan.n_scenarios, "order": plan.order.tolist()}
@@ -124,7 +128,8 @@ def run_sweep_ray(plan: SweepPlan, out_dir: str | Path, *, max_retries: int = 3,
             on_chunk(min(finished * plan.chunk_size, n), n, False)
     run_seconds = time.perf_counter() - run_start
     dataset = assemble(plan, store.read_all(), digest)
-    summary = make_summary(plan, dataset, digest, CompiledSweep(None, None, compile_seconds, 0),
+    summary = make_summary(plan, dataset, digest, CompiledSweep(None, None, compile_seconds, 0,
+                                                                 "compiled on the workers"),
                            run_seconds, time.perf_counter() - t_start, computed, resumed,
                            sum(min(plan.chunk_size, n - k * plan.chunk_size)
                                for k in range(plan.n_chunks) if k not in done))

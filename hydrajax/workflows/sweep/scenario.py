@@ -1,9 +1,15 @@
 """The per-scenario function: parameters → simulations → metrics, traceable.
 
-``make_scenario_function(spec)`` returns ``fn(theta) -> dict`` where ``theta``
-maps each varying parameter path to a scalar and the result maps variable
-names to scalars or small arrays. It is what the engine vmaps, shards and
-compiles; it is also usable on its own (e.g. for finite differences).
+``make_scenario_function(spec)`` returns ``fn(theta, fixed=None) -> dict``
+where ``theta`` maps each varying parameter path to a scalar, ``fixed`` the
+keys of :func:`fixed_inputs` to scalars (default: the spec's values), and the
+result maps variable names to scalars or small arrays. It is what the engine
+vmaps over ``theta``, shards and compiles; it is also usable on its own (e.g.
+for finite differences).
+
+Every continuous parameter is an input of the function, never a constant baked
+into it: the compiled program depends on the sweep's structure only
+(:func:`structure`), so a change of any parameter or axis value reuses it.
 """
 
 from __future__ import annotations
@@ -48,6 +54,39 @@ def varying_paths(spec: SweepSpec) -> tuple[str, ...]:
         if p not in paths:
             paths.append(p)
     return tuple(paths)
+
+
+def _continuous(value) -> bool:
+    return not isinstance(value, bool)
+
+
+def fixed_inputs(spec: SweepSpec) -> dict[str, float]:
+    """The continuous parameter values that are the same in every scenario, by key:
+    the path for ``[parameters]`` entries, ``models.<name>.<path>`` for a model's
+    overrides (swept and sensitivity paths excluded: they are per scenario)."""
+    varying = set(varying_paths(spec))
+    out = {path: float(v) for path, v in spec.parameters.items()
+           if _continuous(v) and path not in varying}
+    for m in spec.models:
+        for path, v in m.overrides.items():
+            if _continuous(v) and path not in varying:
+                out[f"models.{m.name}.{path}"] = float(v)
+    return out
+
+
+def structure(spec: SweepSpec) -> dict:
+    """What fixes the compiled scenario function: the spec without its continuous
+    parameter values and axis values (their paths, units and counts stay)."""
+    c = spec.canonical()
+    c["parameters"] = {k: (v if not _continuous(v) else "input")
+                       for k, v in c["parameters"].items()}
+    for m in c["models"]:
+        m["overrides"] = {k: (v if not _continuous(v) else "input")
+                          for k, v in m["overrides"].items()}
+    for a in c["axes"]:
+        a["values"] = [len(v) for v in a["values"]]
+        a.pop("labels", None)
+    return c
 
 
 def sensitivity_names(metric: str, path: str) -> tuple[str, str]:
@@ -107,9 +146,15 @@ def _output_units(spec):
     return out
 
 
-def _model_params(spec, model, theta):
+def _model_params(spec, model, theta, fixed=None):
+    """The parameters of ``model``: the spec's, its overrides, then ``theta``; with
+    ``fixed`` (keys of :func:`fixed_inputs`) their continuous values replaced."""
     p = dict(spec.parameters)
     p.update(model.overrides)
+    if fixed is not None:
+        prefix = f"models.{model.name}."
+        p.update({k: v for k, v in fixed.items() if not k.startswith("models.")})
+        p.update({k[len(prefix):]: v for k, v in fixed.items() if k.startswith(prefix)})
     p.update(theta)
     return p
 
@@ -150,13 +195,13 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
         for m in spec.models:
             needed.setdefault(m.name, set()).add(out)
 
-    def primal(theta):
+    def primal(theta, fixed):
         result = {}
         last, previous = {}, {}
         ok = {}
         for m in spec.models:
             builder = get_model(m.builder)
-            p = _model_params(spec, m, theta)
+            p = _model_params(spec, m, theta, fixed)
             system = builder.build(p)
             f = builder.excitation_frequency(p)
             ts = saved / (ppp * f)
@@ -171,7 +216,7 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
                 if out in spec.traces:
                     result[f"{out}_{m.name}"] = jnp.where(ok[m.name], y[m_saved - 1 - ppp:], jnp.nan)
         first = get_model(spec.models[0].builder)
-        for name, d in first.derived(_model_params(spec, spec.models[0], theta)).items():
+        for name, d in first.derived(_model_params(spec, spec.models[0], theta, fixed)).items():
             result[name] = jnp.asarray(d.value, float)
         for ms in spec.metrics:
             kind = get_metric(ms.kind)
@@ -183,15 +228,18 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
                 good, jnp.abs(value - before) / jnp.abs(value), jnp.nan)
         return result
 
-    def fn(theta):
+    defaults = fixed_inputs(spec)
+
+    def fn(theta, fixed=None):
         if trace_counter is not None:
             trace_counter[0] += 1
+        fixed = defaults if fixed is None else fixed
         if not sens_paths:
-            return primal(theta)
+            return primal(theta, fixed)
         wanted = {s.metric for s in spec.sensitivities}
 
         def scalar_metrics(sv):
-            out = primal({**theta, **sv})
+            out = primal({**theta, **sv}, fixed)
             return {k: out[k] for k in wanted}, out
 
         sv = {p: theta[p] for p in sens_paths}

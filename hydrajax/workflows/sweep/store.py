@@ -2,6 +2,8 @@
 
 Layout of an output folder::
 
+    .hydrajax.lock      held (an OS file lock) while a process writes the folder
+    .hydrajax.owner     which process holds it (pid, host, command, start time)
     work/meta.json      digest of the configuration + versions, chunk layout
     work/chunks.zarr    flat per-scenario arrays, one Zarr chunk per sweep chunk
     work/done/NNNNNN    marker written (atomically) after chunk NNNNNN's data
@@ -11,20 +13,64 @@ Layout of an output folder::
 A chunk counts as finished only when its marker exists, so a run killed mid-way
 loses at most the chunks in flight; ``results.zarr`` only ever appears by an
 atomic rename of a fully written store, so it never reads as complete early.
+Two processes never write one folder at once: :func:`output_lock` refuses the
+second, naming the first. The lock is the operating system's (``flock``), so
+it goes with the process that held it, however that process ends.
 """
 
 from __future__ import annotations
 
+import contextlib
+import datetime
 import json
 import os
 import shutil
+import socket
+import sys
 from pathlib import Path
 
+import filelock
 import numpy as np
 import zarr
 
 WORK = "work"
 RESULTS = "results.zarr"
+LOCK = ".hydrajax.lock"
+OWNER = ".hydrajax.owner"
+
+
+class OutputFolderBusy(RuntimeError):
+    """Another process is writing the output folder."""
+
+
+@contextlib.contextmanager
+def output_lock(out_dir: Path):
+    """Hold ``out_dir``'s lock for the block; raise :class:`OutputFolderBusy`
+    (naming the process that holds it) at once if another process holds it."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lock = filelock.FileLock(out_dir / LOCK, timeout=0)
+    try:
+        lock.acquire()
+    except filelock.Timeout:
+        raise OutputFolderBusy(f"{out_dir}: in use by another hydrajax process ({_owner(out_dir)}); "
+                               "wait for it to finish or choose another output folder") from None
+    try:
+        _atomic_write(out_dir / OWNER, json.dumps({
+            "pid": os.getpid(), "host": socket.gethostname(), "command": " ".join(sys.argv),
+            "started": datetime.datetime.now().isoformat(timespec="seconds")}))
+        yield
+    finally:
+        (out_dir / OWNER).unlink(missing_ok=True)
+        lock.release()
+
+
+def _owner(out_dir: Path) -> str:
+    try:
+        o = json.loads((out_dir / OWNER).read_text())
+        return f"pid {o['pid']} on {o['host']}, started {o['started']}: {o['command']}"
+    except (OSError, ValueError, KeyError):
+        return "which one is not recorded"
 
 
 class WorkStore:
