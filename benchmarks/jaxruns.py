@@ -7,6 +7,8 @@ compilation per grid) and returns Q_L over that grid's metric window.
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, PartitionSpec
 
 import hydrajax as hj
 from hydrajax.kernel import SolverSettings, simulate, simulate_batch
@@ -26,6 +28,21 @@ def batch(stacked, ts, solver_settings, grid):
     """Vmapped solve of stacked systems: (Q_L over the metric window, steps, status)."""
     r = simulate_batch(stacked, ts, solver_settings, batched_ts=True)
     return r.outputs["Q_L"][..., -grid.window_points:], r.num_steps, r.status
+
+
+def sharded_batch(stacked, ts, solver_settings, grid, devices):
+    """:func:`batch` with the scenario axis split over ``devices`` by ``shard_map``, as
+    the sweep engine runs a chunk: a jitted function of (stacked arrays, ts)."""
+    arrays, static = eqx.partition(stacked, eqx.is_array)
+    scenario = PartitionSpec("scenario")
+
+    def body(arrays, ts):
+        r = simulate_batch(eqx.combine(arrays, static), ts, solver_settings, batched_ts=True)
+        return r.outputs["Q_L"][..., -grid.window_points:], r.num_steps, r.status
+
+    mesh = Mesh(np.asarray(devices), ("scenario",))
+    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(scenario, scenario),
+                                 out_specs=scenario, check_vma=False)), arrays
 
 
 @eqx.filter_jit

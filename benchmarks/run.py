@@ -28,6 +28,7 @@ from time import perf_counter as now
 import jax
 
 from hydrajax.io.json_files import dumps
+from hydrajax.kernel.devices import use_host_cores
 
 import sections  # noqa: F401  (registers the sections)
 import suite
@@ -39,9 +40,13 @@ def main():
     ap.add_argument("--smoke", action="store_true", help="tiny grid, seconds (CI)")
     ap.add_argument("--only", nargs="*", choices=suite.ORDER, help="run only these sections")
     args = ap.parse_args()
+    # the engine's default devices (one per core on CPU), as the commands set them; the
+    # sections that time one device use the first one
+    use_host_cores()
     ctx = suite.Ctx.build(args.smoke)
     out = {"smoke": args.smoke, "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                                             "jax": jax.__version__,
+                                            "devices": len(jax.devices()),
                                             "loadavg_start": os.getloadavg()}}
     path = Path(args.out)
     t0 = now()

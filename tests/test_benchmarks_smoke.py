@@ -28,7 +28,8 @@ def test_benchmark_smoke(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(out.read_text())
     for key in ("ch3_speedup_vs_scipy", "ch3_speedup_vs_loop", "ch3_wall_s",
-                "rhs_ratio_vs_kernel", "lockstep_waste", "peak_rss_gb_1e5"):
+                "rhs_ratio_vs_kernel", "lockstep_waste", "peak_rss_gb_1e5", "ch3_batch_vs_numba",
+                "ch3_wall_one_device_s"):
         assert isinstance(res[key], float) and math.isfinite(res[key]) and res[key] > 0, key
     assert res["ch3"]["all_success"]
     # every baseline reached the batch's e_inf (matched accuracy)

@@ -7,6 +7,7 @@ Leaves the grid run in ``ctx.grid_run`` for the kernel, lockstep and levers sect
 
 from time import perf_counter as now
 
+import jax
 import numpy as np
 
 import ch3
@@ -34,8 +35,26 @@ def run(ctx, out):
         q, steps, status = jr.block(compiled(stack, ts, st, grid))
         timings[f"run_{name}_s"] = now() - t0
         res[name] = (np.asarray(q), np.asarray(steps), np.asarray(status))
-    wall = now() - t_start
+    one_device_wall = now() - t_start
     e = ch3.e_inf(res["full"][0], res["simple"][0], grid)
+    # the same batches with the engine's default devices (shard_map over one CPU device per
+    # core); the wall time the issue's target reads: build + compile + run on them
+    devices = jax.devices()
+    if len(devices) > 1 and n % len(devices) == 0:
+        for name, stack in (("full", full), ("simple", simple)):
+            t0 = now()
+            fn, arrays = jr.sharded_batch(stack, ts, st, grid, devices)
+            compiled = fn.lower(arrays, ts).compile()
+            timings[f"compile_{name}_sharded_s"] = now() - t0
+            t0 = now()
+            q, steps, status = jr.block(compiled(arrays, ts))
+            timings[f"run_{name}_sharded_s"] = now() - t0
+            if not np.array_equal(np.asarray(q), res[name][0], equal_nan=True):
+                raise RuntimeError(f"the sharded {name} batch differs from the one-device batch")
+        sharded_run = timings["run_full_sharded_s"] + timings["run_simple_sharded_s"]
+        wall = t_build + sum(timings[f"compile_{m}_sharded_s"] for m in ("full", "simple")) + sharded_run
+    else:
+        sharded_run, wall = None, one_device_wall
     ok = (res["full"][2] == 0) & (res["simple"][2] == 0)
     ctx.grid_run = GridRun(sc=sc, steps_full=res["full"][1], steps_simple=res["simple"][1],
                            e_inf=e, run_full_s=timings["run_full_s"],
@@ -65,6 +84,8 @@ def run(ctx, out):
         "steps_full": {"mean": float(res["full"][1].mean()), "max": int(res["full"][1].max())},
         "steps_simple": {"mean": float(res["simple"][1].mean()), "max": int(res["simple"][1].max())},
         "batch_per_scenario_s": per_scn,
+        "devices": len(devices),
+        "batch_default_devices_per_scenario_s": (sharded_run or warm) / n,
         "subset": {"indices": idx.tolist(), "n": int(len(idx)),
                    "note": "slow baselines on every k-th grid scenario; speedups are per-scenario "
                            "time ratios, the batch figure from the whole grid"},
@@ -72,13 +93,18 @@ def run(ctx, out):
         "e_inf": {"min": float(e.min()), "max": float(e.max())},
     }
     out["ch3_wall_s"] = wall
+    out["ch3_wall_one_device_s"] = one_device_wall
     out["ch3_speedup_vs_scipy"] = scipy_res[best]["per_scenario_s"] / per_scn
     out["ch3_speedup_vs_loop"] = loop["per_scenario_s"] / per_scn
     print(f"\n== Chapter 3 grid: {n} scenarios × (full + simplified), Tsit5 rtol {ch3.RTOL} "
           f"atol {ch3.ATOL}, {grid.periods} periods")
     print(f"  build {t_build:.1f} s | compile full {timings['compile_full_s']:.1f} s, simple "
           f"{timings['compile_simple_s']:.1f} s | run full {timings['run_full_s']:.1f} s, simple "
-          f"{timings['run_simple_s']:.1f} s | wall {wall:.1f} s | all ok {ok.all()}")
+          f"{timings['run_simple_s']:.1f} s | wall {one_device_wall:.1f} s | all ok {ok.all()}")
+    if sharded_run is not None:
+        print(f"  on {len(devices)} devices: compile full {timings['compile_full_sharded_s']:.1f} s, "
+              f"simple {timings['compile_simple_sharded_s']:.1f} s | run {sharded_run:.1f} s | "
+              f"wall {wall:.1f} s (identical Q_L)")
     print(f"  {'method':<22}{'s/scenario':>12}{'speedup':>10}{'max |Δe_inf|/e_inf':>20}")
     print(f"  {'hydrajax batch':<22}{per_scn:12.4f}{1.0:10.1f}{0.0:20.2e}")
     print(f"  {'hydrajax loop':<22}{loop['per_scenario_s']:12.4f}"

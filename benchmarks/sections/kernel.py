@@ -74,8 +74,16 @@ def run(ctx, out):
                              "('needed') or / (lanes × max steps × 6) ('executed'); numba: one "
                              "scenario at a time on one core"}
     out["rhs_ratio_vs_kernel"] = ratio["full"]
+    # per scenario, both models: the batch on the engine's default devices against numba
+    # on one core (same subset for numba, whole grid for the batch)
+    numba_per_scenario = sum(stats[m]["run_s"] for m in stats) / len(idx)
+    out["kernel"]["numba_per_scenario_s"] = numba_per_scenario
+    out["ch3_batch_vs_numba"] = out["ch3"]["batch_default_devices_per_scenario_s"] / numba_per_scenario
     print("\n== ns per RHS evaluation per scenario (hydrajax vmapped batch vs numba Tsit5)")
     for m in stats:
         print(f"  {m:<7} numba {stats[m]['ns_per_rhs']:8.0f} ns | hydrajax {hj[m]['ns_per_rhs_needed']:8.0f} "
               f"ns (needed), {hj[m]['ns_per_rhs_executed']:8.0f} ns (executed) | ratio "
               f"{ratio[m]:.1f} / {ratio_exec[m]:.1f} | steps dev {stats[m]['steps_rel_dev_vs_hydrajax_max']:.3f}")
+    print(f"  per scenario (both models): batch on {out['ch3']['devices']} device(s) "
+          f"{out['ch3']['batch_default_devices_per_scenario_s'] * 1e3:.1f} ms, numba on one core "
+          f"{numba_per_scenario * 1e3:.1f} ms: ratio {out['ch3_batch_vs_numba']:.2f}")

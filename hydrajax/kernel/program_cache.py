@@ -55,8 +55,10 @@ from jax.experimental.compilation_cache import compilation_cache
 FOLDER_VARIABLE = "HYDRAJAX_CACHE_DIR"
 #: Size limit of the XLA layer [bytes]; least recently used entries are evicted.
 XLA_CACHE_MAX_BYTES = 4 * 2**30
-#: Programs whose XLA compilation takes less than this [s] are not stored.
-XLA_MIN_COMPILE_SECONDS = 0.2
+#: Programs whose XLA compilation takes less than this [s] are not stored. Zero: a fit
+#: or a diagnosis compiles well over a hundred small programs (eager array operations,
+#: 0.01–0.1 s each), which together cost seconds; loading one takes milliseconds.
+XLA_MIN_COMPILE_SECONDS = 0.0
 #: First bytes of a stored program file (format version 1).
 _MAGIC = b"hydrajax-program-1\n"
 
@@ -233,17 +235,17 @@ def _write(path: Path, payload: bytes) -> None:
         raise
 
 
-_COUNTS = {"hits": 0, "misses": 0}
+_COUNTS = {"hits": 0, "requests": 0}
+_EVENTS = {"/jax/compilation_cache/cache_hits": "hits",
+           "/jax/compilation_cache/compile_requests_use_cache": "requests"}
 _LOCK = threading.Lock()
 
 
 def _listen(event: str, **kwargs) -> None:
-    if event == "/jax/compilation_cache/cache_hits":
+    name = _EVENTS.get(event)
+    if name is not None:
         with _LOCK:
-            _COUNTS["hits"] += 1
-    elif event == "/jax/compilation_cache/cache_misses":
-        with _LOCK:
-            _COUNTS["misses"] += 1
+            _COUNTS[name] += 1
 
 
 jax.monitoring.register_event_listener(_listen)
@@ -272,7 +274,7 @@ class CacheUse:
 
     @property
     def misses(self) -> int:
-        return self._count("misses")
+        return self._count("requests") - self._count("hits")
 
     def describe(self) -> str:
         """``"3 programs from the cache, 1 compiled"``-style summary."""
