@@ -428,8 +428,10 @@ def make_summary(plan, ds, digest, compiled, run_seconds, total_seconds, compute
             where = v.where(np.isfinite(v), -np.inf).argmax(...)
             entry["argmax"] = {d: _plain(v[d].values[int(i)]) for d, i in where.items()}
             pname = f"periodicity_{name}"
-            if pname in ds:
-                entry["max_periodicity"] = float(np.nanmax(ds[pname].values))
+            periodicity = ds[pname].values if pname in ds else np.array([])
+            periodicity = periodicity[np.isfinite(periodicity)]
+            if periodicity.size:  # none where the metric is 0 in every scenario (0/0)
+                entry["max_periodicity"] = float(periodicity.max())
         headline[name] = entry
     return {
         "name": spec.name,
