@@ -134,41 +134,96 @@ def simulate_output(system: ActuatorBenchmarkSystem, times, substeps: int) -> np
     return np.asarray(_output(system, jnp.asarray(times, float), substeps))
 
 
-class EffectSlot(eqx.Module):
-    """A system plus one generic effect strength s ∈ (−1, 1), for refitting every
-    candidate in one compiled, vmapped call.
+class SlotGeometry(eqx.Module):
+    """How the K effect slots of :class:`EffectSlots` turn their parameters into effects
+    (arrays: inputs of the compiled fit, so that every structure shares one program).
 
-    The channel inputs carry, per candidate, a one-hot ``direction`` over
-    ``EFFECT_FIELDS`` and the candidate's bounds (lo, hi); the effect's value is
-    lo + (hi − lo)(s + 1)/2, added to its field (the candidate is off, 0, in ``system``).
+    Slot k adds value_k = offset_k + scale_k (c_k + h_k tanh((u_k − c_k)/h_k)) to the
+    field its one-hot ``direction`` row picks from ``EFFECT_FIELDS``: the bounded
+    parametrisation of a :class:`~hydrajax.workflows.fitting.FitParameter` written
+    out with its numbers as data (:func:`parameter_slot`, :func:`candidate_slot`).
+    An empty slot has a zero direction row.
+
+    Attributes:
+        direction: (K, len(EFFECT_FIELDS)) one-hot rows [-].
+        offset, scale: (K,) [effect unit].
+        centre, width: (K,) c_k, h_k > 0 [-].
+    """
+
+    direction: jnp.ndarray
+    offset: jnp.ndarray
+    scale: jnp.ndarray
+    centre: jnp.ndarray
+    width: jnp.ndarray
+
+    @classmethod
+    def of(cls, slots, count: int) -> SlotGeometry:
+        """The geometry of ``slots`` ((field, offset, scale, centre, width) tuples, at
+        most ``count``), padded with empty slots to ``count``."""
+        if len(slots) > count:
+            raise ValueError(f"SlotGeometry.of: {len(slots)} slots, only {count} available")
+        rows = list(slots) + [(None, 0.0, 0.0, 0.0, 1.0)] * (count - len(slots))
+        eye = np.eye(len(EFFECT_FIELDS))
+        return cls(jnp.asarray([eye[EFFECT_FIELDS.index(f)] if f else 0 * eye[0]
+                                for f, *_ in rows]),
+                   *(jnp.asarray([r[k] for r in rows], float) for k in range(1, 5)))
+
+    def values(self, u):
+        """The slots' effect values for parameters ``u`` (K,) [effect unit]."""
+        return self.offset + self.scale * (
+            self.centre + self.width * jnp.tanh((u - self.centre) / self.width))
+
+
+def parameter_slot(parameter: FitParameter):
+    """The slot that fits a system field exactly as ``parameter`` (linear, two bounds)
+    does: value = θ_typ (c + h tanh((u − c)/h)) on the same u; (slot, u of a value)."""
+    lo, hi = parameter._s_bounds()
+    if parameter.scale != "linear" or lo is None or hi is None:
+        raise ValueError(f"parameter_slot({parameter.name!r}): needs a linear parameter with "
+                         "two bounds")
+    (target,) = parameter.targets
+    slot = (target, 0.0, parameter.typical_value, (lo + hi) / 2, (hi - lo) / 2)
+    return slot, lambda value: float(parameter.u_from_theta(value))
+
+
+def candidate_slot(effect: Effect):
+    """The slot of a candidate effect: value = lo + (hi − lo)(tanh u + 1)/2 over its
+    bounds, u = 0 at the middle; (slot, u of a value)."""
+    (p,) = effect.parameters
+    slot = (p.target, (p.lower + p.upper) / 2, (p.upper - p.lower) / 2, 0.0, 1.0)
+    return slot, lambda value: float(np.arctanh(2.0 * (value - p.lower) / (p.upper - p.lower)
+                                                - 1.0))
+
+
+class EffectSlots(eqx.Module):
+    """A system plus K generic effect slots, for fitting the baseline and every
+    candidate structure of the effect search in one compiled program.
+
+    The channel inputs carry the :class:`SlotGeometry` (which effect each slot
+    holds, and its bounds); the system holds those effects off (0).
 
     Attributes:
         system: the current model.
-        strength: s [-].
+        raw: (K,) the slots' parameters u [-].
     """
 
     system: ActuatorBenchmarkSystem
-    strength: float = 0.0
+    raw: jnp.ndarray
 
-    def with_effect(self, direction, lo, hi):
-        value = lo + (hi - lo) * (self.strength + 1.0) / 2.0
-        current = tuple(jnp.asarray(getattr(self.system, f), float) for f in EFFECT_FIELDS)
-        new = tuple(c + direction[i] * value for i, c in enumerate(current))
+    def with_effects(self, geometry: SlotGeometry) -> ActuatorBenchmarkSystem:
+        """The system with every slot's effect added to its field."""
+        added = geometry.values(self.raw) @ geometry.direction
+        new = tuple(jnp.asarray(getattr(self.system, f), float) + added[i]
+                    for i, f in enumerate(EFFECT_FIELDS))
         return eqx.tree_at(lambda s: tuple(getattr(s, f) for f in EFFECT_FIELDS), self.system,
                            new)
 
 
 class SlotOutput(eqx.Module):
-    """Prediction for an :class:`EffectSlot`: inputs (ts, direction, lo, hi)."""
+    """Prediction for :class:`EffectSlots`: inputs (ts, :class:`SlotGeometry`)."""
 
     substeps: int = eqx.field(static=True)
 
-    def __call__(self, model: EffectSlot, inputs):
-        ts, direction, lo, hi = inputs
-        return _output(model.with_effect(direction, lo, hi), ts, self.substeps)
-
-
-def strength_for(effect: Effect, value: float) -> float:
-    """s for an effect value (inverse of lo + (hi − lo)(s + 1)/2)."""
-    (p,) = effect.parameters
-    return 2.0 * (value - p.lower) / (p.upper - p.lower) - 1.0
+    def __call__(self, model: EffectSlots, inputs):
+        ts, geometry = inputs
+        return _output(model.with_effects(geometry), ts, self.substeps)

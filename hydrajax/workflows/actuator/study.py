@@ -36,6 +36,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -55,7 +57,6 @@ from ..fitting import (
     FitSettings,
     ParameterSet,
     best_fit,
-    fit,
     fit_many,
     stack_channels,
 )
@@ -65,14 +66,16 @@ from .model import (
     BASELINE_FIELDS,
     EFFECTS,
     ContinuedOutput,
-    EffectSlot,
+    EffectSlots,
     SampledOutput,
+    SlotGeometry,
     SlotOutput,
     baseline_parameters,
     build_system,
+    candidate_slot,
     effect_parameter,
+    parameter_slot,
     simulate_output,
-    strength_for,
 )
 
 
@@ -189,9 +192,54 @@ def _values(system) -> dict:
     return {n: float(np.asarray(getattr(system, n))) for n in BASELINE_FIELDS + EFFECT_FIELDS}
 
 
+def _slot_count(settings: ActuatorStudySettings) -> int:
+    """Effect slots of the selection-window fits: a round refits the effects added so
+    far and one candidate, at most ``max_effects`` in all."""
+    return max(settings.max_effects, 1)
+
+
+def _slot_parameters(count: int) -> list[FitParameter]:
+    """The parameters of the selection-window fits of :class:`.model.EffectSlots`: the
+    baseline's and the ``count`` slots' unscaled u (their bounds are in the geometry)."""
+    return baseline_parameters("system.") + [
+        FitParameter(f"slot_{k}", f"raw[{k}]", unit="1") for k in range(count)]
+
+
+def _lanes(settings: ActuatorStudySettings) -> int:
+    """Fits per call on the selection window: the baseline's starts or the candidates,
+    whichever are more (every call padded to it, so that all share one program)."""
+    return max(len(settings.frequency_factors) * len(settings.damping_starts),
+               len(settings.candidates))
+
+
+def _slot_fits(system, record: ActuatorRecord, n: int, settings: ActuatorStudySettings,
+               starts, free, geometries):
+    """Fits of :class:`.model.EffectSlots` on ``system`` to the first ``n`` samples,
+    one per row of ``starts`` and ``free`` (θ and free mask over
+    :func:`_slot_parameters`), each with its :class:`.model.SlotGeometry`: ONE
+    compiled least-squares program for the baseline starts and every round of
+    refits, whichever effects are tried. The batch is padded to :func:`_lanes` with
+    fits of nothing (every parameter held), which stop at once. A batch of
+    :class:`FitResult` (numpy arrays)."""
+    k, pad = len(starts), _lanes(settings) - len(starts)
+    starts = np.concatenate([starts, np.repeat(np.asarray(starts)[:1], pad, axis=0)])
+    free = np.concatenate([free, np.zeros((pad, np.shape(free)[1]), bool)])
+    geometries = list(geometries) + [geometries[0]] * pad
+    tau, observed = jnp.asarray(record.times[:n], float), record.p[:n]
+    chans = [(Channel("p", SlotOutput(settings.substeps), (tau, g), observed, 1.0,
+                      unit="output unit"),) for g in geometries]
+    count = _slot_count(settings)
+    results = fit_many(EffectSlots(system, jnp.zeros(count)), _slot_parameters(count),
+                       stack_channels(chans), settings.fit, starts=starts,
+                       batched_channels=True, free=free)
+    # indexed in numpy from here: no compiled slice per array shape
+    return jax.tree.map(np.asarray, results)[:k]
+
+
 def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings,
                  static_gain: float):
-    """Multi-start baseline fit on the first ``n`` samples; (best FitResult, all)."""
+    """Multi-start baseline fit on the first ``n`` samples; (best FitResult, all), fits
+    of the baseline parameters (:func:`baseline_parameters`) of the system."""
     u, p, tau = record.u[:n], record.p[:n], record.times[:n]
     f_peak = spectral_peak(p)
     starts = []
@@ -204,8 +252,13 @@ def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings
                 gain = 1.0
             starts.append([omega, zeta, gain, u[0], p[0], max(3.0 * p_range, 1.0)])
     system = build_system(u, tau, dict(zip(BASELINE_FIELDS, starts[0])))
-    results = fit_many(system, baseline_parameters(), [_channel(tau, p, settings.substeps)],
-                       settings.fit, starts=np.asarray(starts))
+    nb, count = len(BASELINE_FIELDS), _slot_count(settings)
+    theta = np.concatenate([starts, np.zeros((len(starts), count))], axis=1)
+    free = np.arange(nb + count) < nb
+    results = _slot_fits(system, record, n, settings, theta, np.tile(free, (len(starts), 1)),
+                         [SlotGeometry.of([], count)] * len(starts))
+    results = eqx.tree_at(lambda r: r.model, results.restricted(range(nb)),
+                          results.model.system)
     return best_fit(results), results
 
 
@@ -224,38 +277,36 @@ def _search_channels(record: ActuatorRecord, settings: ActuatorStudySettings, sy
     return channels, (np.zeros(n_sel, bool), np.ones(n_fit - n_sel, bool))
 
 
-def _one_hot(effect) -> np.ndarray:
-    (p,) = effect.parameters
-    return np.eye(len(EFFECT_FIELDS))[EFFECT_FIELDS.index(p.target)]
-
-
 def _refit_in_one_call(record: ActuatorRecord, settings: ActuatorStudySettings):
     """Refit strategy of the search: every candidate of a round on the selection
-    window in ONE vmapped least-squares call, each as an :class:`.model.EffectSlot`
-    (one compiled program per round), from the current values and the effect's start."""
-    n_sel = settings.selection_samples
-    tau, observed = jnp.asarray(record.times[:n_sel], float), record.p[:n_sel]
+    window in one least-squares call (:func:`_slot_fits`, the program of the baseline
+    fit), each as :class:`.model.EffectSlots` holding the effects added so far
+    (:func:`.model.parameter_slot`: the same parametrisation as their
+    :class:`FitParameter`) and the candidate (:func:`.model.candidate_slot`), from
+    the current values and the candidate's start."""
+    n_sel, count = settings.selection_samples, _slot_count(settings)
+    nb = len(BASELINE_FIELDS)
 
     def refit(model, pset, free, candidates):
-        params = [dataclasses.replace(p, targets=tuple("system." + t for t in p.targets))
-                  for p in free_parameters(pset, free)]
-        now = strictly_inside(ParameterSet(tuple(params)), pset.read(model)[free])
-        chans, starts = [], []
+        now = strictly_inside(ParameterSet(tuple(free_parameters(pset, free))),
+                              pset.read(model)[free])
+        added = [(pset.parameters[j], parameter_slot(pset.parameters[j]))
+                 for j in np.flatnonzero(free[nb:]) + nb]
+        u_added = [to_u(v) for (_, (_, to_u)), v in zip(added, now[nb:])]
+        held_off = ParameterSet(tuple(p for p, _ in added)).insert(
+            model, jnp.zeros(len(added))) if added else model
+        starts, geometries = [], []
         for effect, _ in candidates:
+            slot, to_u = candidate_slot(effect)
             (p,) = effect.parameters
-            chans.append((Channel("p", SlotOutput(settings.substeps),
-                                  (tau, jnp.asarray(_one_hot(effect)), jnp.asarray(p.lower),
-                                   jnp.asarray(p.upper)), observed, 1.0, unit="output unit"),))
-            starts.append(list(now) + [strength_for(effect, p.start)])
-        strength = FitParameter("strength", "strength", -1.0, 1.0, "linear", "1")
-        res = fit_many(EffectSlot(model, 0.0), params + [strength], stack_channels(chans),
-                       settings.fit, starts=np.asarray(starts), batched_channels=True)
-        out = []
-        for i, (effect, _) in enumerate(candidates):
-            (p,) = effect.parameters
-            out.append(Refit(effect, res[i], res[i].model.with_effect(
-                jnp.asarray(_one_hot(effect)), p.lower, p.upper)))
-        return out
+            u = u_added + [to_u(p.start)]
+            starts.append(np.r_[now[:nb], u, np.zeros(count - len(u))])
+            geometries.append(SlotGeometry.of([s for _, (s, _) in added] + [slot], count))
+        free_row = np.arange(nb + count) < nb + len(added) + 1
+        res = _slot_fits(held_off, record, n_sel, settings, np.asarray(starts),
+                         np.tile(free_row, (len(candidates), 1)), geometries)
+        return [Refit(effect, res[i], res[i].model.with_effects(g))
+                for i, ((effect, _), g) in enumerate(zip(candidates, geometries))]
 
     return refit
 
@@ -318,17 +369,19 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
     chosen, current = found.added, found.model
     u_fit, tau_fit = u[:n_fit], tau[:n_fit]
 
-    # final refits on [0, n_fit): baseline alone and with the chosen effects
+    # final refits on [0, n_fit), baseline alone and with the chosen effects: one call,
+    # one program (the chosen effects held off in the baseline's fit)
     ch_fit = [_channel(tau_fit, p[:n_fit], settings.substeps)]
-    base_sys = build_system(u_fit, tau_fit, _values(base.model))
-    base_fit = fit(base_sys, baseline_parameters(), ch_fit, settings.fit)
-    final_sys = build_system(u_fit, tau_fit, _values(current))
-    if chosen:
-        final_fit = fit(final_sys, baseline_parameters() + [effect_parameter(c)
-                                                             for c in chosen],
-                        ch_fit, settings.fit)
-    else:
-        final_fit = base_fit
+    final_set = ParameterSet.resolve(base.model, baseline_parameters() + [
+        effect_parameter(c) for c in chosen])
+    nb, fits = len(BASELINE_FIELDS), 1 + bool(chosen)
+    pair = fit_many(build_system(u_fit, tau_fit, _values(base.model)), final_set, ch_fit,
+                    settings.fit, starts=np.stack([final_set.read(base.model),
+                                                   final_set.read(current)])[:fits],
+                    free=np.stack([np.arange(len(final_set)) < nb,
+                                   np.ones(len(final_set), bool)])[:fits])
+    pair = jax.tree.map(np.asarray, pair)
+    base_fit, final_fit = pair[0].restricted(range(nb)), pair[fits - 1]
     simulated = {}
     values = {}
     for name, result in (("baseline", base_fit), ("augmented", final_fit)):

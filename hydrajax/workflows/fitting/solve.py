@@ -29,6 +29,7 @@ implicit function theorem (``optx.ImplicitAdjoint``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -168,6 +169,22 @@ class FitResult(eqx.Module):
         """One fit of a batch: ``result[i]``."""
         return jax.tree.map(lambda a: a[i] if eqx.is_array(a) and a.ndim > 0 else a, self)
 
+    def restricted(self, indices) -> FitResult:
+        """The result for the parameters at ``indices`` alone, in that order: the free
+        ones of a fit with a ``free`` mask read as if only they had been fitted. The
+        singular values kept are the largest ``len(indices)`` (a held parameter's
+        Jacobian column is zero)."""
+        idx = np.asarray(indices, int)
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        for name in ("estimates", "initial", "standard_errors", "identifiable", "at_bound"):
+            fields[name] = fields[name][..., idx]
+        for name in ("covariance", "correlation"):
+            fields[name] = fields[name][..., idx, :][..., idx]
+        fields["singular_values"] = fields["singular_values"][..., :idx.shape[0]]
+        fields["names"] = tuple(self.names[i] for i in idx)
+        fields["units"] = tuple(self.units[i] for i in idx)
+        return FitResult(**fields)
+
     def as_dict(self) -> dict:
         """Plain-Python summary (single fit)."""
         est, se = np.asarray(self.estimates), np.asarray(self.standard_errors)
@@ -214,11 +231,27 @@ def _residual_vector(pset: ParameterSet, model, channels, theta):
     return jnp.concatenate([c.residuals(m).ravel() for c in channels])
 
 
-def _diagnostics(pset, model, channels, theta, n, settings):
-    s_hat = pset.s_from_theta(theta)
+def _held(free, theta0):
+    """θ -> θ with the parameters that are not ``free`` held at ``theta0`` (no mask: θ)."""
+    if free is None:
+        return lambda theta: theta
+    return lambda theta: jnp.where(free, theta, theta0)
+
+
+def _inside(pset: ParameterSet, free, theta):
+    """``theta`` with the held entries replaced by a value inside every bound (θ at u = 0),
+    so that their u and s stay finite whatever value they are held at."""
+    if free is None:
+        return theta
+    return jnp.where(free, theta, pset.theta_from_u(jnp.zeros_like(theta)))
+
+
+def _diagnostics(pset, model, channels, theta, n, settings, free=None):
+    held = _held(free, theta)
+    s_hat = pset.s_from_theta(_inside(pset, free, theta))
 
     def f(s):
-        r = _residual_vector(pset, model, channels, pset.theta_from_s(s))
+        r = _residual_vector(pset, model, channels, held(pset.theta_from_s(s)))
         return r, r
 
     jac, r = jax.jacfwd(f, has_aux=True)(s_hat)  # r: the residuals at theta, same pass
@@ -252,17 +285,18 @@ def _diagnostics(pset, model, channels, theta, n, settings):
 
 
 def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0,
-              diagnostics: bool):
+              diagnostics: bool, free=None):
     channels = tuple(channels)
-    u0 = pset.u_from_theta(theta0)
+    held = _held(free, theta0)
+    u0 = pset.u_from_theta(_inside(pset, free, theta0))
 
     def fn(u, args):
         model_, channels_ = args
-        return _residual_vector(pset, model_, channels_, pset.theta_from_u(u))
+        return _residual_vector(pset, model_, channels_, held(pset.theta_from_u(u)))
 
     sol = optx.least_squares(fn, settings.make_solver(), u0, args=(model, channels),
                              max_steps=settings.max_steps, throw=False)
-    theta = pset.theta_from_u(sol.value)
+    theta = held(pset.theta_from_u(sol.value))
     fitted = pset.insert(model, theta)
     n = int(sum(np.prod(c.observed.shape) for c in channels))
     p = len(pset)
@@ -271,12 +305,13 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
     r = jnp.concatenate([c.weighted(raw[c.name]).ravel() for c in channels])
     if diagnostics:
         se, cov, corr, ident, sv, rank, red = _diagnostics(pset, model, channels, theta, n,
-                                                           settings)
+                                                           settings, free)
     else:
         nanp = jnp.full((p,), jnp.nan)
         se, cov, corr = nanp, jnp.full((p, p), jnp.nan), jnp.full((p, p), jnp.nan)
-        ident, sv = jnp.ones((p,), bool), nanp
-        rank, red = jnp.asarray(p), jnp.sum(r * r) / max(n - p, 1)
+        ident, sv = jnp.ones((p,), bool) if free is None else jnp.asarray(free), nanp
+        k = jnp.asarray(p) if free is None else jnp.sum(free)
+        rank, red = k, jnp.sum(r * r) / jnp.maximum(n - k, 1)
     code = sol.result._value
     return FitResult(
         names=pset.names, units=pset.units, channel_names=tuple(c.name for c in channels),
@@ -297,7 +332,7 @@ def _arrays(tree):
     return jax.tree.map(lambda v: jnp.asarray(v, float) if isinstance(v, float) else v, tree)
 
 
-def _prepare(model, parameters, channels, initial):
+def _prepare(model, parameters, channels, initial, free=None):
     pset = parameters if isinstance(parameters, ParameterSet) else ParameterSet.resolve(
         model, parameters)
     channels = tuple(channels)
@@ -320,12 +355,21 @@ def _prepare(model, parameters, channels, initial):
         if theta0.shape[-1:] != (len(pset),):
             raise ParameterError(f"fit: initial has shape {theta0.shape}; expected (..., "
                                  f"{len(pset)}) for parameters {list(pset.names)}")
-    pset.check_inside(theta0)
-    return pset, _arrays(channels), jnp.asarray(theta0)
+    if free is not None:
+        free = np.asarray(free, bool)
+        if free.shape[-1:] != (len(pset),):
+            raise ParameterError(f"fit: free has shape {free.shape}; expected (..., "
+                                 f"{len(pset)}) for parameters {list(pset.names)}")
+        # a held parameter may sit anywhere, e.g. an effect held off on its bound
+        pset.check_inside(np.asarray(_inside(pset, free, jnp.asarray(theta0))))
+        free = jnp.asarray(free)
+    else:
+        pset.check_inside(theta0)
+    return pset, _arrays(channels), jnp.asarray(theta0), free
 
 
 def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, settings: FitSettings,
-        *, initial=None, diagnostics: bool = True) -> FitResult:
+        *, initial=None, diagnostics: bool = True, free=None) -> FitResult:
     """Fit ``parameters`` of ``model`` to ``channels`` (one compiled call).
 
     Args:
@@ -337,32 +381,42 @@ def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, sett
             or an array (p,). Must lie strictly inside the bounds.
         diagnostics: compute Jacobian, covariance and identifiability (turn off
             inside ``jax.grad`` of the estimates when only those are needed).
+        free: optional bool mask (p,): the parameters fitted; the others are held at
+            their initial value (which may lie on or outside a bound) and their
+            Jacobian columns are zero (standard error ``inf``, not identifiable). The
+            mask is an input of the compiled program: fits of any subset of one
+            parameter set share one program (select the free entries of the result
+            with :meth:`FitResult.restricted`).
 
     Returns:
         :class:`FitResult`. Never raises on non-convergence.
     """
-    pset, channels, theta0 = _prepare(model, parameters, channels, initial)
-    if theta0.ndim != 1:
-        raise ParameterError("fit: initial must have shape (p,); use fit_many for several starts")
-    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics)
+    pset, channels, theta0, free = _prepare(model, parameters, channels, initial, free)
+    if theta0.ndim != 1 or (free is not None and free.ndim != 1):
+        raise ParameterError("fit: initial and free must have shape (p,); use fit_many for "
+                             "several starts")
+    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics, free)
 
 
 @eqx.filter_jit
 def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_starts,
-                  batch_channels, strategy):
+                  batch_channels, strategy, free=None):
+    batch_free = free is not None and free.ndim == 2
     if strategy == "vmap":
-        in_axes = (0 if batch_starts else None, eqx.if_array(0) if batch_channels else None)
+        in_axes = (0 if batch_starts else None, eqx.if_array(0) if batch_channels else None,
+                   0 if batch_free else None)
         return eqx.filter_vmap(
-            lambda t, c: _fit_core(model, pset, c, settings, t, diagnostics),
-            in_axes=in_axes)(theta0, channels)
+            lambda t, c, f: _fit_core(model, pset, c, settings, t, diagnostics, f),
+            in_axes=in_axes)(theta0, channels, free)
     # "sequential": one fit after another inside the compiled program (lax.map), so no
     # lane iterates on after it has converged while the slowest lane finishes
     dynamic, static = eqx.partition(channels, eqx.is_array)
 
     def solve(x):
-        t, d = x
+        t, d, f = x
         c = eqx.combine(d, static) if batch_channels else channels
-        return _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics)
+        return _fit_core(model, pset, c, settings, t if batch_starts else theta0, diagnostics,
+                         f if batch_free else free)
 
     rest = []  # the non-array part of the result, kept from the map's single trace
 
@@ -371,7 +425,8 @@ def _fit_many_jit(model, pset, channels, settings, theta0, diagnostics, batch_st
         rest.append(static_out)
         return arrays
 
-    xs = (theta0 if batch_starts else None, dynamic if batch_channels else None)
+    xs = (theta0 if batch_starts else None, dynamic if batch_channels else None,
+          free if batch_free else None)
     return eqx.combine(jax.lax.map(body, xs), rest[0])
 
 
@@ -389,7 +444,7 @@ def default_strategy() -> str:
 
 def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
              batched_channels: bool = False, diagnostics: bool = True,
-             strategy: str = "auto") -> FitResult:
+             strategy: str = "auto", free=None) -> FitResult:
     """Many fits in one compiled call.
 
     Args:
@@ -400,6 +455,8 @@ def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
             ``"sequential"`` (one after another, ``lax.map``) or ``"auto"``
             (:data:`STRATEGY_BY_BACKEND` for the default backend, else ``"vmap"``).
             The estimates agree to rounding either way.
+        free: optional bool mask, (p,) for every fit or (b, p) one per fit: the
+            parameters fitted, the others held at their start (see :func:`fit`).
 
     Returns:
         a :class:`FitResult` with a leading batch axis; ``result[i]`` is one fit and
@@ -412,12 +469,15 @@ def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
     if strategy not in ("vmap", "sequential"):
         raise ParameterError(f"fit_many: strategy {strategy!r}: expected 'auto', 'vmap' or "
                              "'sequential'")
-    pset, channels, theta0 = _prepare(model, parameters, channels, starts)
+    pset, channels, theta0, free = _prepare(model, parameters, channels, starts, free)
     if starts is not None and theta0.ndim != 2:
         raise ParameterError(f"fit_many: starts must have shape (b, {len(pset)}), got "
                              f"{theta0.shape}")
+    if free is not None and free.ndim > 2:
+        raise ParameterError(f"fit_many: free must have shape ({len(pset)},) or (b, "
+                             f"{len(pset)}), got {free.shape}")
     return _fit_many_jit(_arrays(model), pset, channels, settings, theta0, diagnostics,
-                         starts is not None, batched_channels, strategy)
+                         starts is not None, batched_channels, strategy, free)
 
 
 def best_fit(results: FitResult) -> FitResult:
