@@ -213,7 +213,7 @@ def _lanes(settings: ActuatorStudySettings) -> int:
 
 
 def _slot_fits(system, record: ActuatorRecord, n: int, settings: ActuatorStudySettings,
-               starts, free, geometries):
+               starts, free, geometries, diagnostics: bool = False):
     """Fits of :class:`.model.EffectSlots` on ``system`` to the first ``n`` samples,
     one per row of ``starts`` and ``free`` (θ and free mask over
     :func:`_slot_parameters`), each with its :class:`.model.SlotGeometry`: ONE
@@ -231,15 +231,16 @@ def _slot_fits(system, record: ActuatorRecord, n: int, settings: ActuatorStudySe
     count = _slot_count(settings)
     results = fit_many(EffectSlots(system, jnp.zeros(count)), _slot_parameters(count),
                        stack_channels(chans), settings.fit, starts=starts,
-                       batched_channels=True, free=free)
+                       batched_channels=True, free=free, diagnostics=diagnostics)
     # indexed in numpy from here: no compiled slice per array shape
     return jax.tree.map(np.asarray, results)[:k]
 
 
 def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings,
-                 static_gain: float):
+                 static_gain: float, *, diagnostics: bool = True):
     """Multi-start baseline fit on the first ``n`` samples; (best FitResult, all), fits
-    of the baseline parameters (:func:`baseline_parameters`) of the system."""
+    of the baseline parameters (:func:`baseline_parameters`) of the system. Without
+    ``diagnostics`` (no standard errors) it runs the program of the search's refits."""
     u, p, tau = record.u[:n], record.p[:n], record.times[:n]
     f_peak = spectral_peak(p)
     starts = []
@@ -256,7 +257,7 @@ def fit_baseline(record: ActuatorRecord, n: int, settings: ActuatorStudySettings
     theta = np.concatenate([starts, np.zeros((len(starts), count))], axis=1)
     free = np.arange(nb + count) < nb
     results = _slot_fits(system, record, n, settings, theta, np.tile(free, (len(starts), 1)),
-                         [SlotGeometry.of([], count)] * len(starts))
+                         [SlotGeometry.of([], count)] * len(starts), diagnostics)
     results = eqx.tree_at(lambda r: r.model, results.restricted(range(nb)),
                           results.model.system)
     return best_fit(results), results
@@ -341,7 +342,7 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
     arx = select_arx_orders(u[:n_fit], p[:n_fit], n_sel)
     say(f"ARX orders (na, nb, nk) = {arx.orders}")
 
-    base, _ = fit_baseline(record, n_sel, settings, arx.model.static_gain)
+    base, _ = fit_baseline(record, n_sel, settings, arx.model.static_gain, diagnostics=False)
     say(f"baseline on [0, {n_sel}): {base.message}, rms {float(base.channel_rms['p']):.4g}")
     rounds = []
 
