@@ -10,8 +10,9 @@ cost against saved points), scaling (10 → 1e5 scenarios, throughput and peak
 RSS, one subprocess per size), shard (1, 2, 4 forced host devices with
 shard_map), sweep (``hydrajax run sweeps/default.toml`` wall time), ray (the
 same run on a local Ray cluster against the plain run), fit (leakage
-multi-start fit, 256 starts, against a loop of single fits), ch5 (Chapter 5 β
-sweep against scipy). kernel, lockstep and levers reuse the ch3 run, which
+multi-start fit, 256 starts, against a loop of single fits), actuator (``hydrajax
+fit sweeps/fit_actuator.toml`` wall time against the same command on a baseline
+commit), ch5 (Chapter 5 β sweep against scipy). kernel, lockstep and levers reuse the ch3 run, which
 then runs too. Each section is a module of ``sections/``.
 
 Every speedup is a ratio of timings taken in the same run; the raw timings

@@ -35,10 +35,15 @@ from hydrajax.workflows.actuator import (
     write_model_file,
 )
 from hydrajax.workflows.actuator.data import ActuatorRecord
-from hydrajax.workflows.actuator.model import BASELINE_FIELDS, SampledOutput
-from hydrajax.workflows.actuator.study import ActuatorStudySettings, fit_baseline
+from hydrajax.workflows.actuator.model import BASELINE_FIELDS, SampledOutput, effect_parameter
+from hydrajax.workflows.actuator.study import (
+    ActuatorStudySettings,
+    _refit_in_one_call,
+    fit_baseline,
+    run_study,
+)
 from hydrajax.workflows.effect_search import full_parameters, score_tests
-from hydrajax.workflows.fitting import Channel, FitSettings, ParameterSet
+from hydrajax.workflows.fitting import Channel, FitSettings, ParameterSet, fit, solve
 from hydrajax.workflows.fitting.arx import ArxModel, fit_arx, select_arx_orders
 
 REPO = Path(__file__).resolve().parents[1]
@@ -272,6 +277,60 @@ def test_score_test_names_a_hidden_input_delay(synthetic, study_settings):
     sigma2 = (r0 @ r0) / (N_SYN - len(BASELINE_FIELDS))
     lm = (perp @ r0) ** 2 / (perp @ perp) / sigma2
     assert scores["input_delay"]["score_scaled"] == pytest.approx(lm, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def hidden_delay(synthetic):
+    """The synthetic record with an input delay of 1.5 samples and 0.01 noise."""
+    u, times, _ = synthetic
+    u = np.r_[np.full(2, u[2]), u[2:]]  # at rest at the start (see the score test above)
+    hidden = simulate_output(build_system(u, times, dict(TRUE, input_delay=1.5)), times, 4)
+    return _record(u, hidden + 0.01 * np.random.default_rng(6).normal(size=hidden.size))
+
+
+@pytest.mark.slow
+def test_slot_refit_is_the_direct_fit_of_the_same_structure(hidden_delay, study_settings):
+    """A refit in the search's one program (the delay already added, a candidate in the
+    next slot) ends where a plain fit of the same parameters of the system ends."""
+    n = study_settings.selection_samples
+    rec = hidden_delay
+    system = build_system(rec.u[:n], rec.times[:n], dict(TRUE, input_delay=1.0))
+    effects = [EFFECTS["input_delay"], EFFECTS["flow_asymmetry"]]
+    pset = ParameterSet.resolve(system, full_parameters(baseline_parameters(), effects))
+    free = np.array([True] * len(BASELINE_FIELDS) + [True, False])
+    (refit,) = _refit_in_one_call(rec, study_settings)(
+        system, pset, free, [(EFFECTS["flow_asymmetry"], None)])
+    params = baseline_parameters() + [effect_parameter("input_delay"),
+                                      effect_parameter("flow_asymmetry")]
+    chans = [Channel("p", SampledOutput(2), jnp.asarray(rec.times[:n]), rec.p[:n], 1.0)]
+    direct = fit(system, params, chans, study_settings.fit)
+    assert bool(refit.fit.converged) and bool(direct.converged)
+    for name, value in zip(direct.names, np.asarray(direct.estimates)):
+        assert float(np.asarray(getattr(refit.model, name))) == pytest.approx(
+            value, rel=1e-4, abs=1e-4), name
+    assert float(refit.fit.cost) == pytest.approx(float(direct.cost), rel=1e-6)
+
+
+@pytest.mark.slow
+def test_study_compiles_one_fit_program_for_the_search_and_one_for_the_final_fits(
+        hidden_delay, monkeypatch):
+    """Baseline starts and every search round share one least-squares program, the two
+    final fits another (each program traces the fit once); the search finds the
+    hidden delay."""
+    settings = ActuatorStudySettings(N_SYN - 20, N_SYN - 70, 2, FIT, max_effects=2,
+                                     damping_starts=(0.4,), frequency_factors=(0.9,),
+                                     candidates=("flow_asymmetry", "input_delay"))
+    traced, fit_core = [], solve._fit_core
+    monkeypatch.setattr(solve, "_fit_core", lambda *a, **k: traced.append(a[1]) or
+                        fit_core(*a, **k))
+    single = solve._fit_jit._cached._cache_size()
+    study = run_study(hidden_delay, settings)
+    assert len(study.rounds) == 2 and study.effects[0] == "input_delay"
+    assert len(traced) == 2, [p.names for p in traced]
+    assert solve._fit_jit._cached._cache_size() == single  # no single fit
+    est = dict(zip(study.final.names, np.asarray(study.final.estimates)))
+    se = dict(zip(study.final.names, np.asarray(study.final.standard_errors)))
+    assert abs(est["input_delay"] - 1.5) < 4 * se["input_delay"] + 0.02
 
 
 def _record(u, p):

@@ -164,6 +164,49 @@ def test_batched_datasets_fit_sequentially_equal_vmapped():
     assert not np.allclose(results[1].estimates[0], results[1].estimates[1])
 
 
+def test_free_mask_holds_the_others_and_fits_like_the_subset():
+    """A fit with a free mask over (a, b, c) equals the fit of the free subset alone
+    (c held at a value on its bound, which a fitted start may not be); the mask is an
+    input: every subset runs one compiled program."""
+    held_c = Decay(jnp.asarray(1.0), jnp.asarray(0.5), jnp.asarray(-10.0), jnp.asarray(5.0))
+    chans = [Channel("y", predict_decay, T, OBS, SIGMA)]
+    subset = fit(held_c, PARAMS[:2], chans, SETTINGS)
+
+    def res(p):  # the same problem by scipy, c fixed at -10
+        return (p[0] * np.exp(-p[1] * np.asarray(T)) - 10.0 - np.asarray(OBS)) / SIGMA
+
+    ref = scipy.optimize.least_squares(res, [1.0, 0.5], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    masked = fit(held_c, PARAMS, chans, SETTINGS, free=np.array([True, True, False]))
+    assert bool(masked.converged), masked.message
+    assert float(masked.estimates[2]) == -10.0 and float(masked.model.c) == -10.0
+    np.testing.assert_allclose(masked.estimates[:2], ref.x, rtol=1e-8)
+    part = masked.restricted([0, 1])
+    assert part.names == ("a", "b")
+    for field in ("estimates", "standard_errors", "covariance", "singular_values"):
+        np.testing.assert_allclose(getattr(part, field), getattr(subset, field), rtol=1e-7)
+    assert int(masked.rank) == 2 and masked.unidentifiable == ("c",)
+    assert float(masked.reduced_chi2) == pytest.approx(float(subset.reduced_chi2), rel=1e-9)
+    # another subset, another held value: no new program
+    before = hj.workflows.fitting.solve._fit_jit._cached._cache_size()
+    fit(START, PARAMS, chans, SETTINGS, free=np.array([True, False, True]))
+    assert hj.workflows.fitting.solve._fit_jit._cached._cache_size() == before
+
+
+@pytest.mark.parametrize("strategy", ["vmap", "sequential"])
+def test_free_masks_per_fit_in_one_call(strategy):
+    """fit_many with one free mask per start: each row equals the single masked fit."""
+    chans = [Channel("y", predict_decay, T, OBS, SIGMA)]
+    starts = np.array([[1.0, 0.5, 0.0], [1.0, 0.5, 0.3], [6.0, 4.0, -1.0]])
+    free = np.array([[True, True, True], [True, True, False], [False, True, True]])
+    r = fit_many(START, PARAMS, chans, SETTINGS, starts=starts, free=free, strategy=strategy)
+    for i in range(3):
+        single = fit(START, PARAMS, chans, SETTINGS, initial=starts[i], free=free[i])
+        np.testing.assert_allclose(r.estimates[i], single.estimates, rtol=1e-7)
+        np.testing.assert_array_equal(np.asarray(r.estimates[i])[~free[i]], starts[i][~free[i]])
+    with pytest.raises(hj.ParameterError, match=r"free has shape \(2,\)"):
+        fit(START, PARAMS, chans, SETTINGS, free=np.array([True, False]))
+
+
 @pytest.mark.slow
 def test_implicit_gradients_match_finite_differences():
     """d(fitted θ)/d(sensor bias) and d(fitted θ)/d(fixed parameter d·…): implicit

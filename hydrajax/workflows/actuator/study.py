@@ -23,13 +23,14 @@ Steps:
    candidate at strength 0 (scaled by σ̂² = Σr²/(n − p), ≈ χ²(1) when the
    effect is absent; 0 when it could only explain the residuals from the wrong
    side of a one-sided effect's off value), then every remaining candidate is
-   refitted in one vmapped call (:class:`.model.EffectSlot`) and scored by
+   refitted in one call (:class:`.model.EffectSlots`: the baseline fit and
+   every round run one compiled least-squares program) and scored by
    ΔBIC = n ln(RSS₁/RSS₀) + ln n (noise estimated). The best candidate with
    ΔBIC < −``bic_threshold`` and a lower confirmation rms is added; rounds
    stop when none qualifies or after ``max_effects``.
 4. The chosen structure is refitted on [0, n_fit) (baseline from the
-   selection fit's values) and, like the baseline refitted on [0, n_fit),
-   simulated freely over the whole record.
+   selection fit's values) and, like the baseline refitted on [0, n_fit) in
+   the same call, simulated freely over the whole record.
 """
 
 from __future__ import annotations

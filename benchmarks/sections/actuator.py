@@ -1,0 +1,79 @@
+"""Section ``actuator``: wall time of ``hydrajax fit sweeps/fit_actuator.toml`` in a fresh
+process, against the same command on the code of a baseline commit (not in ``--smoke``).
+
+The baseline is the package of :data:`BASELINE_COMMIT` (the actuator fit before its
+least-squares programs were shared across search rounds), taken from the repository's
+history with ``git archive`` into a temporary folder and run there with the same
+interpreter and data; it is skipped (and said so) where git or that commit is missing.
+Both runs write figures, as the command does by default.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from time import perf_counter as now
+
+from suite import section
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "sweeps" / "fit_actuator.toml"
+
+#: The commit whose actuator fit is the baseline (one least-squares program per round).
+BASELINE_COMMIT = "04dfb8e"
+
+
+def hydrajax_fit(package_root, timeout=3000):
+    """``hydrajax fit sweeps/fit_actuator.toml`` with ``package_root`` first on the path, in
+    a fresh process run from the repository root: (rc, wall time [s], summary.json or
+    {}, stderr tail)."""
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, PYTHONPATH=str(package_root))
+        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(CONFIG), "--out",
+               d + "/res"]
+        t0 = now()
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO,
+                           env=env)
+        wall = now() - t0
+        summ = Path(d + "/res/summary.json")
+        return (p.returncode, wall, json.loads(summ.read_text()) if summ.exists() else {},
+                p.stderr[-500:])
+
+
+def _digest(summary):
+    """What the comparison of two fits looks at."""
+    aug = summary.get("augmented", {})
+    return {"effects": summary.get("effects"), "cost": aug.get("cost"),
+            "num_steps": aug.get("num_steps"), "rms_test": summary.get("rms", {}).get("test"),
+            "values": summary.get("augmented_values")}
+
+
+@section("actuator")
+def run(ctx, out):
+    if ctx.smoke:
+        out["actuator_fit"] = {"skipped": "not in --smoke"}
+        return
+    rc, wall, summary, err = hydrajax_fit(REPO)
+    res = {"command": "hydrajax fit sweeps/fit_actuator.toml", "rc": rc, "wall_s": wall,
+           **_digest(summary), "stderr_tail": err if rc else "", "load": os.getloadavg()}
+    with tempfile.TemporaryDirectory() as d:
+        archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax | tar -x -C {d}",
+                                 shell=True, cwd=REPO, capture_output=True, text=True)
+        if archive.returncode:
+            res["baseline"] = {"skipped": f"git archive {BASELINE_COMMIT}: "
+                                          f"{archive.stderr.strip()[-300:]}"}
+        else:
+            brc, bwall, bsummary, berr = hydrajax_fit(d)
+            res["baseline"] = {"commit": BASELINE_COMMIT, "rc": brc, "wall_s": bwall,
+                               **_digest(bsummary), "stderr_tail": berr if brc else "",
+                               "load": os.getloadavg()}
+            res["speedup_vs_baseline"] = bwall / wall
+    out["actuator_fit"] = res
+    out["actuator_fit_s"] = wall
+    base = res["baseline"]
+    print(f"\n== hydrajax fit sweeps/fit_actuator.toml: rc {rc}, wall {wall:.1f} s, effects "
+          f"{res['effects']}; baseline {BASELINE_COMMIT}: "
+          + (f"wall {base['wall_s']:.1f} s, effects {base['effects']}" if "wall_s" in base
+             else base["skipped"]))
