@@ -20,22 +20,24 @@ from suite import section
 
 REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "sweeps" / "fit_actuator.toml"
+#: The record the configuration names, as an absolute path (each run has its own folder).
+DATA = REPO.parent / "shared" / "data" / "hydraulic_actuator" / "actuator_train.csv"
 
 #: The commit whose actuator fit is the baseline (one least-squares program per round).
 BASELINE_COMMIT = "04dfb8e"
 
 
 def hydrajax_fit(package_root, timeout=3000):
-    """``hydrajax fit sweeps/fit_actuator.toml`` with ``package_root`` first on the path, in
-    a fresh process run from the repository root: (rc, wall time [s], summary.json or
-    {}, stderr tail)."""
+    """``hydrajax fit sweeps/fit_actuator.toml --data DATA`` on the ``hydrajax`` package in
+    ``package_root``, in a fresh process run from there (``python -m`` puts the current
+    folder first on the path): (rc, wall time [s], summary.json or {}, stderr tail)."""
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, PYTHONPATH=str(package_root))
-        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(CONFIG), "--out",
-               d + "/res"]
+        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(CONFIG), "--data",
+               str(DATA), "--out", d + "/res"]
         t0 = now()
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=REPO,
-                           env=env)
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                           cwd=package_root, env=env)
         wall = now() - t0
         summ = Path(d + "/res/summary.json")
         return (p.returncode, wall, json.loads(summ.read_text()) if summ.exists() else {},
