@@ -1,0 +1,89 @@
+"""Section ``actuator``: wall time of ``hydrajax fit sweeps/fit_actuator.toml`` in a fresh
+process, against the same command on the code of a baseline commit (not in ``--smoke``).
+
+The baseline is the package of :data:`BASELINE_COMMIT` (the actuator fit before its
+least-squares programs were shared across search rounds), taken from the repository's
+history with ``git archive`` into a temporary folder and run there with the same
+interpreter and data; it is skipped (and said so) where git or that commit is missing.
+Both runs write figures, as the command does by default. The new code runs twice:
+with an empty program cache (``actuator_fit_s``) and again with it warm
+(``actuator_fit_repeat_s``).
+"""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+from time import perf_counter as now
+
+from suite import section
+
+REPO = Path(__file__).resolve().parents[2]
+CONFIG = REPO / "sweeps" / "fit_actuator.toml"
+#: The record the configuration names, as an absolute path (each run has its own folder).
+DATA = REPO.parent / "shared" / "data" / "hydraulic_actuator" / "actuator_train.csv"
+
+#: The commit whose actuator fit is the baseline (one least-squares program per round).
+BASELINE_COMMIT = "04dfb8e"
+
+
+def hydrajax_fit(package_root, cache, timeout=3000):
+    """``hydrajax fit sweeps/fit_actuator.toml --data DATA`` on the ``hydrajax`` package in
+    ``package_root``, in a fresh process run from there (``python -m`` puts the current
+    folder first on the path), with the program cache in ``cache``: (rc, wall time [s],
+    summary.json or {}, stderr tail)."""
+    with tempfile.TemporaryDirectory() as d:
+        env = dict(os.environ, PYTHONPATH=str(package_root), HYDRAJAX_CACHE_DIR=str(cache))
+        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(CONFIG), "--data",
+               str(DATA), "--out", d + "/res"]
+        t0 = now()
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                           cwd=package_root, env=env)
+        wall = now() - t0
+        summ = Path(d + "/res/summary.json")
+        return (p.returncode, wall, json.loads(summ.read_text()) if summ.exists() else {},
+                p.stderr[-500:])
+
+
+def _digest(summary):
+    """What the comparison of two fits looks at."""
+    aug = summary.get("augmented", {})
+    return {"effects": summary.get("effects"), "cost": aug.get("cost"),
+            "num_steps": aug.get("num_steps"), "rms_test": summary.get("rms", {}).get("test"),
+            "values": summary.get("augmented_values")}
+
+
+@section("actuator")
+def run(ctx, out):
+    if ctx.smoke:
+        out["actuator_fit"] = {"skipped": "not in --smoke"}
+        return
+    with tempfile.TemporaryDirectory() as cache:  # first run: an empty program cache
+        rc, wall, summary, err = hydrajax_fit(REPO, cache)
+        res = {"command": "hydrajax fit sweeps/fit_actuator.toml", "rc": rc, "wall_s": wall,
+               **_digest(summary), "stderr_tail": err if rc else "", "load": os.getloadavg()}
+        rrc, rwall, rsummary, rerr = hydrajax_fit(REPO, cache)  # again, the cache warm
+        res["repeat"] = {"rc": rrc, "wall_s": rwall, **_digest(rsummary),
+                         "stderr_tail": rerr if rrc else "", "load": os.getloadavg()}
+    with tempfile.TemporaryDirectory() as d:
+        archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax | tar -x -C {d}",
+                                 shell=True, cwd=REPO, capture_output=True, text=True)
+        if archive.returncode:
+            res["baseline"] = {"skipped": f"git archive {BASELINE_COMMIT}: "
+                                          f"{archive.stderr.strip()[-300:]}"}
+        else:
+            brc, bwall, bsummary, berr = hydrajax_fit(d, Path(d) / "unused-cache")
+            res["baseline"] = {"commit": BASELINE_COMMIT, "rc": brc, "wall_s": bwall,
+                               **_digest(bsummary), "stderr_tail": berr if brc else "",
+                               "load": os.getloadavg()}
+            res["speedup_vs_baseline"] = bwall / wall
+    out["actuator_fit"] = res
+    out["actuator_fit_s"] = wall
+    out["actuator_fit_repeat_s"] = rwall
+    base = res["baseline"]
+    print(f"\n== hydrajax fit sweeps/fit_actuator.toml: rc {rc}, wall {wall:.1f} s (repeat, "
+          f"cache warm: {rwall:.1f} s), effects {res['effects']}; baseline {BASELINE_COMMIT}: "
+          + (f"wall {base['wall_s']:.1f} s, effects {base['effects']}" if "wall_s" in base
+             else base["skipped"]))
