@@ -83,6 +83,10 @@ class EffectPlant(AbstractSystem):
             parameter; ``None`` until then).
         initial_position: x_p(0) [m]; initial_velocity: ẋ_p(0) [m/s];
         initial_pressures: (P_1(0), P_2(0)) [Pa].
+        segment_states: (x_p [m], ẋ_p [m/s], P_1 [Pa], P_2 [Pa]) at the starts of the
+            later segments of a record fitted by multiple shooting, shape (K − 1, 4)
+            (:mod:`hydrajax.workflows.diagnosis.records`); ``None`` when unused. The
+            vector field never reads it.
     """
 
     flow_coefficient: ArrayLike
@@ -102,6 +106,7 @@ class EffectPlant(AbstractSystem):
     initial_velocity: ArrayLike = 0.0
     initial_pressures: ArrayLike = (0.0, 0.0)
     spool_motion: AbstractSignal | None = None
+    segment_states: ArrayLike | None = None
 
     state_names: ClassVar[tuple[str, ...]] = ("x_p", "v_p", "P_1", "P_2", "x_s")
     state_units: ClassVar[tuple[str, ...]] = ("m", "m/s", "Pa", "Pa", "m")

@@ -57,6 +57,32 @@ def _second_derivatives(t, boundary):
     return inv @ rhs, inv @ ends
 
 
+def _tridiagonal_second_derivatives(t, y, boundary, end_slopes):
+    """The knot second derivatives M of :func:`_second_derivatives`' system for concrete
+    knot values and a natural or clamped end, by the Thomas algorithm (O(n) time and
+    memory: a record of 1e5 samples needs no n × n matrix)."""
+    n = t.shape[0]
+    h = np.diff(t)
+    delta = np.diff(y) / h
+    sub, diag, sup, r = np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n)
+    sub[1:-1], diag[1:-1], sup[1:-1] = h[:-1], 2 * (h[:-1] + h[1:]), h[1:]
+    r[1:-1] = 6 * (delta[1:] - delta[:-1])
+    if boundary == "clamped":
+        diag[0], sup[0], r[0] = 2 * h[0], h[0], 6 * (delta[0] - end_slopes[0])
+        sub[-1], diag[-1], r[-1] = h[-1], 2 * h[-1], 6 * (end_slopes[1] - delta[-1])
+    c, d = np.zeros(n), np.zeros(n)
+    c[0], d[0] = sup[0] / diag[0], r[0] / diag[0]
+    for j in range(1, n):  # forward sweep; the system is diagonally dominant
+        den = diag[j] - sub[j] * c[j - 1]
+        c[j] = sup[j] / den
+        d[j] = (r[j] - sub[j] * d[j - 1]) / den
+    m = np.zeros(n)
+    m[-1] = d[-1]
+    for j in range(n - 2, -1, -1):
+        m[j] = d[j] - c[j] * m[j + 1]
+    return m
+
+
 class CubicSplineSignal(AbstractSignal):
     """Cubic spline x(t) through knots (t_j, x_j): C² on [t_0, t_{n−1}].
 
@@ -129,8 +155,11 @@ class CubicSplineSignal(AbstractSignal):
             check("CubicSplineSignal", "knot_values", y, "signal unit",
                   lambda a: np.isclose(a[0], a[-1], rtol=0.0, atol=1e-12 * np.max(np.abs(a))),
                   "equal at the first and last knot for boundary='periodic'")
-        w, v = _second_derivatives(t, boundary)
-        m = w @ y + v @ xp.asarray(end_slopes, float)
+        if concrete and boundary != "periodic":
+            m = _tridiagonal_second_derivatives(t, y, boundary, np.asarray(end_slopes, float))
+        else:
+            w, v = _second_derivatives(t, boundary)
+            m = w @ y + v @ xp.asarray(end_slopes, float)
         if concrete:
             with jax.ensure_compile_time_eval():
                 return cls(jnp.asarray(t), jnp.asarray(y), jnp.asarray(m),

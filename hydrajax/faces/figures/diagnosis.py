@@ -37,9 +37,9 @@ def time_series_figures(folder: Path, data, rep) -> None:
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
     ch = rep["channel"]
-    base = np.asarray(ch.predict(rep["models"]["baseline"]))
-    fin = np.asarray(ch.predict(rep["models"]["final"]))
     obs = data.observed
+    base = np.asarray(ch.predict(rep["models"]["baseline"]))[:obs.shape[0]]
+    fin = np.asarray(ch.predict(rep["models"]["final"]))[:obs.shape[0]]
     held = rep["heldout"][:, 0]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     for k, (ax, nm, sc, u) in enumerate(zip(axes, ("x_p", "P_1", "P_2"), (1e3, 1e-5, 1e-5),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -20,7 +21,7 @@ from ...components.inputs.cubic_spline import CubicSplineSignal
 from ...kernel.fixed_step import simulate_fixed_step
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
-from ..fitting import Channel
+from ..fitting import Channel, FitParameter
 
 CHANNELS = ("x_p", "P_1", "P_2")
 CHANNEL_UNITS = ("m", "Pa", "Pa")
@@ -98,29 +99,210 @@ def heldout_mask(n: int, fraction: float) -> np.ndarray:
     return held
 
 
-def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fraction=0.3):
-    """(channel, held-out mask (n, 3)) for ``data``; held-out rows get weight 0.
+#: Samples per multiple-shooting segment (default of ``segment_length``).
+SEGMENT_LENGTH = 250
+#: Most segments of a record: a longer record gets longer segments, so that the
+#: fits' dense least-squares algebra (residuals × parameters², the parameters
+#: growing by 4 per segment) grows linearly with the record, not with its cube.
+MAX_SEGMENTS = 16
+#: States fitted at the start of each later segment (columns of ``segment_states``).
+SEGMENT_STATES = ("x_p", "v_p", "P_1", "P_2")
+_SEGMENT_STATE_COLUMNS = (0, 1, 2, 3)  # in the plant state
+_CONTINUITY_COLUMNS = (0, 2, 3)  # x_p, P_1, P_2 among SEGMENT_STATES
 
-    The channel's prediction integrates the model with RK4 at ``substeps`` steps
-    per sample interval (:func:`hydrajax.kernel.fixed_step.simulate_fixed_step`):
-    it compiles in seconds where the adaptive solve takes minutes inside a
-    least-squares fit, and it is differentiated in forward mode at the cost of
-    one extra pass. Check the choice with :func:`integration_error`."""
+
+def segment_starts(n: int, segment_length: int = SEGMENT_LENGTH) -> np.ndarray:
+    """First rows of the multiple-shooting segments of an ``n``-row record.
+
+    K = ⌈(n − 1)/segment_length⌉ segments (at most :data:`MAX_SEGMENTS`, then of
+    equal length ⌈(n − 1)/K⌉); segment k covers rows start_k … start_{k+1} (its
+    last row is the next one's first). A record of at most ``segment_length`` + 1
+    rows is one segment: single shooting."""
+    if not (isinstance(segment_length, int) and segment_length >= 2):
+        raise ParameterError(f"segment_length = {segment_length!r}: expected an integer >= 2 "
+                             "(samples per segment)")
+    k = min(max(1, -(-(n - 1) // segment_length)), MAX_SEGMENTS)
+    length = -(-(n - 1) // k)
+    return np.arange(k) * length
+
+
+def data_segment_states(data: TimeSeries, starts) -> np.ndarray:
+    """(K − 1, 4) start values of the later segments' states from the record: measured
+    x_p, P_1, P_2 and ẋ_p from a central difference of x_p over ±2 rows."""
+    rows = np.asarray(starts[1:], int)
+    lo, hi = np.maximum(rows - 2, 0), np.minimum(rows + 2, data.t.size - 1)
+    v = (data.xp[hi] - data.xp[lo]) / (data.t[hi] - data.t[lo])
+    return np.stack([data.xp[rows], v, data.P1[rows], data.P2[rows]], axis=1).reshape(-1, 4)
+
+
+def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fraction=0.3,
+                        segment_length: int = SEGMENT_LENGTH):
+    """(channel, held-out mask) for ``data`` by multiple shooting; held-out rows get weight 0.
+
+    The record is cut into segments (:func:`segment_starts`). Segment 0 starts
+    from the plant's initial state, segment k ≥ 1 from row k of the plant's
+    ``segment_states`` (x_p, ẋ_p, P_1, P_2, fitted like any parameter, see
+    :func:`segment_parameters`); the segments are integrated side by side
+    (vmapped) with RK4 at ``substeps`` steps per sample interval
+    (:func:`hydrajax.kernel.fixed_step.simulate_fixed_step`, checked with
+    :func:`integration_error`). The channel's rows are the n samples
+    (x_p, P_1, P_2), then one continuity row per segment boundary: the
+    mismatch of x_p, P_1, P_2 between a segment's end and the next one's start,
+    divided by the same σ as the samples (a jump of one σ costs what one
+    sample's misfit of one σ costs). ẋ_p is not measured and has no continuity
+    row; the samples determine it.
+
+    The continuity rows count as training residuals (they carry weight also in
+    the held-out part, where they chain the segments into a single shooting
+    from the last training segment) and every fitted segment state counts as a
+    parameter: a fit's residual count n and parameter count p both include
+    them (BIC = χ² + p ln n, reduced χ² = χ²/(n − p)). With one segment the
+    channel is the single-shooting one.
+
+    Returns the channel and the held-out mask (n + K − 1, 3) (True on held-out
+    samples; the continuity rows are False)."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     n = data.t.size
-    held = heldout_mask(n, heldout_fraction)
+    starts = segment_starts(n, segment_length)
+    k = starts.size
+    length = int(starts[1]) if k > 1 else n - 1
+    t = data.t - data.t[0]
+    idx = np.minimum(starts[:, None] + np.arange(length + 1)[None, :], n - 1)
+    held = np.concatenate([heldout_mask(n, heldout_fraction), np.zeros(k - 1, bool)])
     held2 = np.repeat(held[:, None], 3, axis=1)
-    sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), (n, 3)).copy()
-    ch = Channel(",".join(CHANNELS), _StatesPrediction(substeps), jnp.asarray(data.t - data.t[0]),
-                 data.observed, sig, (~held2).astype(float), "m,Pa,Pa")
+    obs = np.concatenate([data.observed, np.zeros((k - 1, 3))])
+    sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), obs.shape).copy()
+    ch = Channel(",".join(CHANNELS), _SegmentedStates(substeps, n), jnp.asarray(t[idx]),
+                 obs, sig, (~held2).astype(float), "m,Pa,Pa")
     return ch, held2
 
 
-class _StatesPrediction(eqx.Module):
-    """Simulated (x_p, P_1, P_2) at the save times, (n, 3); non-finite values read as 0."""
+def segment_parameters(rig, model) -> list:
+    """The fitted start states of a segmented record's later segments (module
+    :func:`time_series_channel`): ``segment_<k>.<state>`` for k = 1 … K − 1, within
+    the stroke (x_p), unbounded (ẋ_p) and within P_R − 5 % … 1.05 P_S (P_1, P_2)."""
+    states = model.segment_states
+    if states is None:
+        return []
+    half = 0.5 * rig.stroke
+    p_lo, p_hi = rig.PR - 0.05 * (rig.PS - rig.PR), rig.PS * 1.05
+    spec = {"x_p": (-0.99 * half, 0.99 * half, "m", 1e-5), "v_p": (None, None, "m/s", 1e-3),
+            "P_1": (p_lo, p_hi, "Pa", 1e5), "P_2": (p_lo, p_hi, "Pa", 1e5)}
+    return [FitParameter(f"segment_{k + 1}.{nm}", f"segment_states[{k}][{j}]", *spec[nm][:2],
+                         "linear", spec[nm][2], spec[nm][3])
+            for k in range(np.shape(states)[0]) for j, nm in enumerate(SEGMENT_STATES)]
+
+
+def with_segment_states(model, states):
+    """``model`` with ``segment_states`` set to ``states`` (K − 1, 4)."""
+    return eqx.tree_at(lambda m: m.segment_states, model, jnp.asarray(states, float),
+                       is_leaf=lambda x: x is None)
+
+
+def _segment_states_of(model, k):
+    s = model.segment_states
+    if k == 1:
+        return jnp.zeros((0, 4))
+    if s is None or np.shape(s) != (k - 1, 4):
+        raise ParameterError(f"a record of {k} segments needs the model's segment_states of "
+                             f"shape ({k - 1}, 4); got {None if s is None else np.shape(s)}")
+    return jnp.asarray(s, float)
+
+
+class _SegmentedStates(eqx.Module):
+    """Simulated (x_p, P_1, P_2) at the n samples, then the continuity rows (module
+    :func:`time_series_channel`); non-finite values read as 0.
+
+    Differentiated by a custom forward rule: the sensitivities to a segment's
+    start state are those of that segment alone (4 directions, every segment
+    at once), and those to the other parameters are one Jacobian over the
+    model leaves that carry a tangent. Each direction of a Jacobian over all
+    parameters (the fits' and the score test's) is then a contraction, not a
+    simulation: the cost of a Jacobian grows with the record, not with the
+    number of segments times the record."""
 
     substeps: int = eqx.field(static=True)
+    rows: int = eqx.field(static=True)
 
-    def __call__(self, model, ts):
-        y = simulate_fixed_step(model, ts, self.substeps).states[:, jnp.asarray(STATE_COLUMNS)]
-        return jnp.where(jnp.isfinite(y), y, 0.0)
+    def __call__(self, model, segment_times):
+        dyn, static = eqx.partition(model, eqx.is_inexact_array)
+        k = segment_times.shape[0]
+        flat, treedef = jax.tree_util.tree_flatten_with_path(dyn)
+        seg = [i for i, (path, _) in enumerate(flat)
+               if getattr(path[-1], "name", None) == "segment_states"]
+        leaves = [leaf for _, leaf in flat]
+        if k > 1 and not seg:
+            raise ParameterError(f"a record of {k} segments needs the model's segment_states "
+                                 f"of shape ({k - 1}, 4); got None")
+        seg = seg[0] if seg else None
+
+        def states(leaves_, times):
+            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static)
+            return _segment_states_run(m, times, self.substeps, k)
+
+        def assemble(ys):
+            """(rows, 3): the samples, then the continuity rows; linear in ys."""
+            cols = jnp.asarray(STATE_COLUMNS)
+            length = ys.shape[1] - 1
+            samples = jnp.concatenate([ys[:, :length].reshape(-1, ys.shape[-1]),
+                                       ys[-1, length:]], axis=0)[:self.rows][:, cols]
+            jumps = ys[:-1, length][:, cols] - ys[1:, 0][:, cols]
+            return jnp.concatenate([samples, jumps], axis=0)
+
+        @jax.custom_jvp
+        def run(leaves_, times):
+            return assemble(states(leaves_, times)[0])
+
+        def rule(primals, tangents):
+            leaves_, times = primals
+            t_leaves, _ = tangents
+            zero = jax.custom_derivatives.SymbolicZero
+            moving = [i for i, t in enumerate(t_leaves) if not isinstance(t, zero) and i != seg]
+            ys, y0 = states(leaves_, times)
+            t_ys = jnp.zeros_like(ys)
+            if moving:
+                sizes = [int(np.size(leaves_[i])) for i in moving]
+                v = jnp.concatenate([jnp.ravel(leaves_[i]) for i in moving])
+
+                def of_v(v_):
+                    new = list(leaves_)
+                    for i, part in zip(moving, jnp.split(v_, np.cumsum(sizes)[:-1])):
+                        new[i] = part.reshape(jnp.shape(leaves_[i]))
+                    return states(new, times)[0]
+
+                tv = jnp.concatenate([jnp.ravel(t_leaves[i]) for i in moving])
+                t_ys = t_ys + jax.jacfwd(of_v)(v) @ tv  # (K, L + 1, 5, nv) @ (nv,)
+            if seg is not None and not isinstance(t_leaves[seg], zero):
+                m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static)
+                local = _segment_sensitivities(m, times, y0, self.substeps)  # (K, L+1, 5, 4)
+                t0 = jnp.concatenate([jnp.zeros((1, 4)), t_leaves[seg]], axis=0)
+                t_ys = t_ys + jnp.einsum("klsj,kj->kls", local, t0)
+            out = assemble(ys)
+            ok = jnp.isfinite(out)
+            return jnp.where(ok, out, 0.0), jnp.where(ok, assemble(t_ys), 0.0)
+
+        run.defjvp(rule, symbolic_zeros=True)
+        out = run(leaves, segment_times)
+        return jnp.where(jnp.isfinite(out), out, 0.0)
+
+
+def _segment_start(model, y0):
+    return eqx.tree_at(lambda p: (p.initial_position, p.initial_velocity, p.initial_pressures),
+                       model, (y0[0], y0[1], y0[2:4]))
+
+
+def _segment_states_run(model, times, substeps, k):
+    """States (K, L + 1, 5) of every segment and their start states (K, 4)."""
+    first = model.initial_state()[jnp.asarray(_SEGMENT_STATE_COLUMNS)]
+    y0 = jnp.concatenate([first[None, :], _segment_states_of(model, k)], axis=0)
+    ys = jax.vmap(lambda y, ts: simulate_fixed_step(_segment_start(model, y), ts,
+                                                    substeps).states)(y0, times)
+    return ys, y0
+
+
+def _segment_sensitivities(model, times, y0, substeps):
+    """∂(states of segment k)/∂(its start state), (K, L + 1, 5, 4), every segment at once."""
+    def one(y, ts):
+        return jax.jacfwd(lambda y_: simulate_fixed_step(_segment_start(model, y_), ts,
+                                                         substeps).states)(y)
+    return jax.vmap(one)(y0, times)

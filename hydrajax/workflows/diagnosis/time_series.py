@@ -12,7 +12,16 @@ from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
 from .rig import RIG_PARAMETERS
-from .records import DEFAULT_SIGMA, integration_error, time_series_channel
+from .records import (
+    DEFAULT_SIGMA,
+    SEGMENT_LENGTH,
+    data_segment_states,
+    integration_error,
+    segment_parameters,
+    segment_starts,
+    time_series_channel,
+    with_segment_states,
+)
 from .workflow import diagnose
 
 #: Fewest RK4 steps per sample interval. On the test rig (f_h = 95 Hz) 8 steps
@@ -58,7 +67,8 @@ def baseline_parameters(rig, plant):
         path, unit = INITIAL_STATE[nm]
         out.append(FitParameter(f"initial.{nm}", path, rig.PR - 0.05 * (rig.PS - rig.PR),
                                 rig.PS * 1.05, "linear", unit, 1e5))
-    return out
+    # the start states of a segmented record's later segments (multiple shooting)
+    return out + segment_parameters(rig, plant)
 
 
 #: Rows averaged for the initial state of a record (at rest).
@@ -74,10 +84,15 @@ def plant_for(rig, data):
                                         float(np.mean(data.P2[:n]))))
 
 
-def start_plant(rig, data):
+def start_plant(rig, data, segment_length: int = SEGMENT_LENGTH):
     """:func:`plant_for`, with parameters on a zero lower bound moved strictly inside
-    (the start of the calibration)."""
+    (the start of the calibration), and the later segments' start states of a
+    record of several segments (:func:`~.records.segment_starts`) read from the
+    record (:func:`~.records.data_segment_states`)."""
     plant = plant_for(rig, data)
+    starts = segment_starts(data.t.size, segment_length)
+    if starts.size > 1:
+        plant = with_segment_states(plant, data_segment_states(data, starts))
     for p in baseline_parameters(rig, plant):
         if p.lower == 0.0:  # start strictly inside the bounds
             plant = ParameterSet.resolve(plant, [p]).insert(plant, np.asarray([0.01 * p.typical_value]))
@@ -96,7 +111,7 @@ def default_substeps(data, rig) -> int:
 
 
 def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fraction=0.3,
-                         substeps: int | None = None,
+                         substeps: int | None = None, segment_length: int = SEGMENT_LENGTH,
                          fit_settings: FitSettings = DEFAULT_FIT, refit_top=2, max_effects=3,
                          log=None):
     """Find the missing effect(s) in ``data`` (a :class:`TimeSeries`) of ``rig``.
@@ -111,18 +126,26 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
             solve (max over samples, in σ); above ``INTEGRATION_TOLERANCE`` and
             ``INTEGRATION_SHARE`` of the model's gap a line in ``warnings`` asks
             for more steps.
+        segment_length: samples per multiple-shooting segment (default
+            :data:`~.records.SEGMENT_LENGTH`; :func:`~.records.segment_starts`):
+            each later segment's start state is fitted with the parameters, and
+            continuity rows tie the segments together
+            (:func:`~.records.time_series_channel`). A record of at most
+            ``segment_length`` + 1 rows is fitted by single shooting.
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
     plus ``prediction`` callables for plotting."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
-    plant = start_plant(rig, data)
+    plant = start_plant(rig, data, segment_length)
     substeps = default_substeps(data, rig) if substeps is None else substeps
-    channel, held = time_series_channel(data, substeps, sigma, heldout_fraction)
-    n_train = int(np.sum(~held))
+    channel, held = time_series_channel(data, substeps, sigma, heldout_fraction,
+                                        segment_length)
+    n_train = int(np.sum(~held))  # the samples' and the continuity rows' residuals
     cands = system_effects(rig, effects)
+    n = data.t.size
 
     def locate(model):
-        return localise_time_series(data, np.asarray(channel.predict(model)), sigma, rig)
+        return localise_time_series(data, np.asarray(channel.predict(model))[:n], sigma, rig)
 
     # the whole library rides along (held off) so that every candidate set shares
     # one compiled fit
@@ -130,8 +153,9 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
                    fit_settings, n_train, library=system_effects(rig), refit_top=refit_top,
                    max_effects=max_effects, locate=locate, log=log)
     rep["channel"] = channel
-    rep["heldout"] = held
+    rep["heldout"] = held[:n]  # the samples' rows (the continuity rows follow in the channel)
     rep["substeps"] = substeps
+    rep["segments"] = int(held.shape[0] - n + 1)
     rep["integration_error"] = {k: integration_error(m, data, substeps, sigma)
                                 for k, m in rep["models"].items()}
     rep.setdefault("warnings", [])
