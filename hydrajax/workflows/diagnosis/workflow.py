@@ -39,12 +39,11 @@ from ..effect_search import (
     SCORE_LEVEL,
     SearchOptions,
     evaluate,
-    free_parameters,
+    fit_free,
     full_parameters,
     refit_each,
     search,
 )
-from ..fitting import fit
 from ..fitting.parameters import ParameterSet
 
 #: Strong evidence on the Kass–Raftery scale: BIC must fall by more than this.
@@ -128,7 +127,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     free = np.zeros(len(pset), bool)
     free[:n_base] = True
     prior = pset.read(model)[:n_base]
-    base = fit(model, free_parameters(pset, free), channels, fit_settings)
+    base = fit_free(model, pset, free, channels, fit_settings)
     refit_settings = dataclasses.replace(
         fit_settings, max_steps=min(fit_settings.max_steps, REFIT_MAX_STEPS))
     state = ("converged" if bool(base.converged) else

@@ -20,6 +20,7 @@ from .refit import (
     START_MARGIN as START_MARGIN,
     Refit as Refit,
     best_of as best_of,
+    fit_free as fit_free,
     refit_each as refit_each,
     refit_with as refit_with,
     strictly_inside as strictly_inside,

@@ -20,7 +20,7 @@ import numpy as np
 from ..fitting import FitResult, fit
 from ..fitting.parameters import ParameterSet
 from .effects import Effect
-from .score import effect_columns, free_parameters
+from .score import effect_columns
 
 #: Relative margin (of a parameter's typical value) by which a start is moved off a bound.
 START_MARGIN = 1e-6
@@ -50,8 +50,12 @@ def refit_with(model, pset: ParameterSet, free, effect, channels, settings, star
     With ``prior`` (θ of the first ``len(prior)`` parameters before calibration,
     e.g. the rig's nominal values) a second fit starts from there and the better
     converged one is kept: a baseline calibrated without the effect may have
-    absorbed it into distorted values from which the refit cannot escape. The two
-    fits share one compiled program (one per free subset, so per candidate)."""
+    absorbed it into distorted values from which the refit cannot escape.
+
+    Every fit adjusts the parameters of the whole ``pset`` with the others held
+    (``fit(..., hold=...)``): the refits of every candidate, from either start,
+    share one compiled program per model structure (the baseline calibration
+    too, :func:`fit_free`). The result is restricted to the fitted parameters."""
     # one_step only covers the score parameters: fill the rest with their start
     it = iter(start if start is not None else [])
     values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
@@ -61,16 +65,28 @@ def refit_with(model, pset: ParameterSet, free, effect, channels, settings, star
         m = effect.refit_variant(m)
     free = np.asarray(free, bool).copy()
     free[effect_columns(pset, effect)] = True
-    # a calibrated value may sit on its bound (e.g. a damping driven to its lower
-    # bound to mimic a deadzone); a start must lie strictly inside
-    sub = ParameterSet.resolve(m, free_parameters(pset, free))
-    a = strictly_inside(sub, sub.read(m))
-    fits = [fit(m, sub, channels, settings, initial=a)]
-    if prior is not None:  # the baseline parameters come first in both sets
-        b = a.copy()
-        b[:len(prior)] = prior
-        fits.append(fit(m, sub, channels, settings, initial=strictly_inside(sub, b)))
-    return best_of(fits)
+    starts = [None]
+    if prior is not None:  # the baseline parameters come first in the set
+        starts.append(np.asarray(prior, float))
+    return best_of([fit_free(m, pset, free, channels, settings, baseline_start=b)
+                    for b in starts])
+
+
+def fit_free(model, pset: ParameterSet, free, channels, settings, *, baseline_start=None):
+    """Fit the ``free`` parameters of ``pset`` in ``model``, the others held at their
+    values in ``model``, from the values in ``model`` (the first ones from
+    ``baseline_start`` when given). One compiled program per model structure
+    serves every ``free`` pattern; the result covers the free parameters only.
+
+    A calibrated value may sit on its bound (e.g. a damping driven to its lower
+    bound to mimic a deadzone): a free start is moved strictly inside."""
+    free = np.asarray(free, bool)
+    full = ParameterSet.resolve(model, pset.parameters)
+    a = full.read(model)
+    if baseline_start is not None:
+        a[:len(baseline_start)] = baseline_start
+    a = np.where(free, strictly_inside(full, a), a)
+    return fit(model, full, channels, settings, initial=a, hold=~free).part(free)
 
 
 def refit_each(channels, settings, *, prior=None):

@@ -29,6 +29,7 @@ implicit function theorem (``optx.ImplicitAdjoint``).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import equinox as eqx
@@ -164,6 +165,21 @@ class FitResult(eqx.Module):
             raise ValueError("FitResult.unidentifiable: index a single fit of the batch first")
         return tuple(n for n, ok in zip(self.names, ident) if not ok)
 
+    def part(self, keep) -> "FitResult":
+        """The result restricted to the parameters marked in ``keep`` (bool (p,), single
+        fit), e.g. the fitted ones of a fit with ``hold``."""
+        keep = np.asarray(keep, bool)
+        idx = np.flatnonzero(keep)
+        pick = lambda a: jnp.asarray(a)[idx]  # noqa: E731
+        square = lambda a: jnp.asarray(a)[np.ix_(idx, idx)]  # noqa: E731
+        return dataclasses.replace(
+            self, names=tuple(np.asarray(self.names, object)[idx]),
+            units=tuple(np.asarray(self.units, object)[idx]), estimates=pick(self.estimates),
+            initial=pick(self.initial), standard_errors=pick(self.standard_errors),
+            covariance=square(self.covariance), correlation=square(self.correlation),
+            identifiable=pick(self.identifiable), at_bound=pick(self.at_bound),
+            singular_values=jnp.asarray(self.singular_values)[:idx.size])
+
     def __getitem__(self, i):
         """One fit of a batch: ``result[i]``."""
         return jax.tree.map(lambda a: a[i] if eqx.is_array(a) and a.ndim > 0 else a, self)
@@ -214,11 +230,11 @@ def _residual_vector(pset: ParameterSet, model, channels, theta):
     return jnp.concatenate([c.residuals(m).ravel() for c in channels])
 
 
-def _diagnostics(pset, model, channels, theta, n, settings):
+def _diagnostics(pset, model, channels, theta, n, settings, hold):
     s_hat = pset.s_from_theta(theta)
 
     def f(s):
-        r = _residual_vector(pset, model, channels, pset.theta_from_s(s))
+        r = _residual_vector(pset, model, channels, _held(hold, theta, pset.theta_from_s(s)))
         return r, r
 
     jac, r = jax.jacfwd(f, has_aux=True)(s_hat)  # r: the residuals at theta, same pass
@@ -251,18 +267,24 @@ def _diagnostics(pset, model, channels, theta, n, settings):
     return se, cov, corr, identifiable, sv / smax, rank, red
 
 
+def _held(hold, theta0, theta):
+    """θ with the held entries at ``theta0`` (``hold`` None: θ)."""
+    return theta if hold is None else jnp.where(hold, theta0, theta)
+
+
 def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0,
-              diagnostics: bool):
+              diagnostics: bool, hold=None):
     channels = tuple(channels)
-    u0 = pset.u_from_theta(theta0)
+    # a held value may sit on its bound (an effect at its off value): its u is unused
+    u0 = pset.u_from_theta(_held(hold, pset.theta_from_u(jnp.zeros_like(theta0)), theta0))
 
     def fn(u, args):
         model_, channels_ = args
-        return _residual_vector(pset, model_, channels_, pset.theta_from_u(u))
+        return _residual_vector(pset, model_, channels_, _held(hold, theta0, pset.theta_from_u(u)))
 
     sol = optx.least_squares(fn, settings.make_solver(), u0, args=(model, channels),
                              max_steps=settings.max_steps, throw=False)
-    theta = pset.theta_from_u(sol.value)
+    theta = _held(hold, theta0, pset.theta_from_u(sol.value))
     fitted = pset.insert(model, theta)
     n = int(sum(np.prod(c.observed.shape) for c in channels))
     p = len(pset)
@@ -271,7 +293,7 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
     r = jnp.concatenate([c.weighted(raw[c.name]).ravel() for c in channels])
     if diagnostics:
         se, cov, corr, ident, sv, rank, red = _diagnostics(pset, model, channels, theta, n,
-                                                           settings)
+                                                           settings, hold)
     else:
         nanp = jnp.full((p,), jnp.nan)
         se, cov, corr = nanp, jnp.full((p, p), jnp.nan), jnp.full((p, p), jnp.nan)
@@ -297,7 +319,7 @@ def _arrays(tree):
     return jax.tree.map(lambda v: jnp.asarray(v, float) if isinstance(v, float) else v, tree)
 
 
-def _prepare(model, parameters, channels, initial):
+def _prepare(model, parameters, channels, initial, hold=None):
     pset = parameters if isinstance(parameters, ParameterSet) else ParameterSet.resolve(
         model, parameters)
     channels = tuple(channels)
@@ -320,12 +342,16 @@ def _prepare(model, parameters, channels, initial):
         if theta0.shape[-1:] != (len(pset),):
             raise ParameterError(f"fit: initial has shape {theta0.shape}; expected (..., "
                                  f"{len(pset)}) for parameters {list(pset.names)}")
-    pset.check_inside(theta0)
+    if hold is None:
+        pset.check_inside(theta0)
+    else:
+        inside = np.asarray(pset.theta_from_u(jnp.zeros(len(pset))))
+        pset.check_inside(np.where(hold, inside, theta0))
     return pset, _arrays(channels), jnp.asarray(theta0)
 
 
 def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, settings: FitSettings,
-        *, initial=None, diagnostics: bool = True) -> FitResult:
+        *, initial=None, diagnostics: bool = True, hold=None) -> FitResult:
     """Fit ``parameters`` of ``model`` to ``channels`` (one compiled call).
 
     Args:
@@ -337,14 +363,21 @@ def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, sett
             or an array (p,). Must lie strictly inside the bounds.
         diagnostics: compute Jacobian, covariance and identifiability (turn off
             inside ``jax.grad`` of the estimates when only those are needed).
+        hold: optional bool array (p,): parameters held at their initial value (which
+            may then sit on a bound). Their Jacobian columns are zero: they count in
+            neither the rank nor the covariance, and are reported unidentifiable
+            with an infinite standard error; :meth:`FitResult.part` keeps the
+            others. Every hold pattern shares one compiled program.
 
     Returns:
         :class:`FitResult`. Never raises on non-convergence.
     """
-    pset, channels, theta0 = _prepare(model, parameters, channels, initial)
+    hold = None if hold is None else np.asarray(hold, bool)
+    pset, channels, theta0 = _prepare(model, parameters, channels, initial, hold)
     if theta0.ndim != 1:
         raise ParameterError("fit: initial must have shape (p,); use fit_many for several starts")
-    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics)
+    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics,
+                    None if hold is None else jnp.asarray(hold))
 
 
 @eqx.filter_jit
