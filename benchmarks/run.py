@@ -11,7 +11,8 @@ RSS, one subprocess per size), shard (1, 2, 4 forced host devices with
 shard_map), sweep (``hydrajax run sweeps/default.toml`` wall time), ray (the
 same run on a local Ray cluster against the plain run), fit (leakage
 multi-start fit, 256 starts, against a loop of single fits), ch5 (Chapter 5 β
-sweep against scipy). kernel, lockstep and levers reuse the ch3 run, which
+sweep against scipy), diagnose (``hydrajax diagnose`` on 4000- and 40 000-row
+records, multiple against single shooting). kernel, lockstep and levers reuse the ch3 run, which
 then runs too. Each section is a module of ``sections/``.
 
 Every speedup is a ratio of timings taken in the same run; the raw timings

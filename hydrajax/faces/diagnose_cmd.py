@@ -35,8 +35,8 @@ from .figures.diagnosis import bench_figures, time_series_figures
 REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after",
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
-               "score_level", "bic_threshold", "substeps", "integration_error", "warnings",
-               "dropped_rows")
+               "score_level", "bic_threshold", "substeps", "segments", "integration_error",
+               "warnings", "dropped_rows")
 
 
 def register(subparsers) -> None:
@@ -60,6 +60,10 @@ def register(subparsers) -> None:
     p.add_argument("--substeps", type=int, default=None, metavar="N",
                    help="time-series CSV: RK4 steps per sample interval in the fits (default "
                         "8; more for a coarse sampling of a fast rig)")
+    p.add_argument("--segment-length", type=int, default=None, metavar="N",
+                   help="time-series CSV: samples per multiple-shooting segment (default 4000; "
+                        "at most 16 segments; a value >= the record's rows fits it by single "
+                        "shooting)")
     p.add_argument("--drop-bad-rows", action="store_true",
                    help="time-series CSV: skip rows with an empty or non-finite (NaN, inf) cell "
                         "instead of refusing the file; diagnosis.json lists them")
@@ -89,7 +93,10 @@ def _report(rep) -> dict:
 def _run_series(args, names):
     if args.substeps is not None and args.substeps < 1:
         raise ConfigError(f"--substeps {args.substeps}: expected an integer >= 1")
+    if args.segment_length is not None and args.segment_length < 2:
+        raise ConfigError(f"--segment-length {args.segment_length}: expected an integer >= 2")
     rep = diagnose_record_file(args.data, args.rig, effects=names, substeps=args.substeps,
+                               segment_length=args.segment_length,
                                drop_bad_rows=args.drop_bad_rows, log=print)
     out = Path(args.out)
     write_json(out / "diagnosis.json", _report(rep) | {"data": str(args.data),

@@ -99,8 +99,12 @@ def heldout_mask(n: int, fraction: float) -> np.ndarray:
     return held
 
 
-#: Samples per multiple-shooting segment (default of ``segment_length``).
-SEGMENT_LENGTH = 250
+#: Samples per multiple-shooting segment (default of ``segment_length``): 4 s at
+#: 1 kHz. Shorter segments are not faster on a 2-core CPU: at 4000 rows, 250-, 500-
+#: and 1000-sample segments took 1.5–1.6× the single-shooting calibration (about
+#: twice the solver steps for the extra start states, and a larger program to
+#: compile), see ``benchmarks/NOTES.md``.
+SEGMENT_LENGTH = 4000
 #: Most segments of a record: a longer record gets longer segments, so that the
 #: fits' dense least-squares algebra (residuals × parameters², the parameters
 #: growing by 4 per segment) grows linearly with the record, not with its cube.

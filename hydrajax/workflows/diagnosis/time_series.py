@@ -172,12 +172,14 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 
 
 def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | None = None,
-                         drop_bad_rows: bool = False, log=None) -> dict:
+                         segment_length: int | None = None, drop_bad_rows: bool = False,
+                         log=None) -> dict:
     """:func:`diagnose_time_series` on the record ``data_path`` (a ``t, xv, xp, P1, P2``
     CSV, :func:`~.data.read_time_series`) of the rig in ``rig_path``
     (:func:`~.data.read_rig`).
 
-    ``drop_bad_rows``: skip rows with empty or non-finite cells instead of refusing
+    ``segment_length``: samples per multiple-shooting segment (``None``:
+    :data:`~.records.SEGMENT_LENGTH`). ``drop_bad_rows``: skip rows with empty or non-finite cells instead of refusing
     the file; the report's ``dropped_rows`` counts them and lists their lines.
 
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
@@ -188,7 +190,9 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
         shown = ", ".join(map(str, data.dropped_lines[:10]))
         log(f"dropped {len(data.dropped_lines)} rows with empty or non-finite cells "
             f"(lines {shown}{', …' if len(data.dropped_lines) > 10 else ''})")
-    rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps, log=log)
+    rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
+                               segment_length=SEGMENT_LENGTH if segment_length is None
+                               else segment_length, log=log)
     rep.update(record=data, rig=rig,
                dropped_rows={"count": len(data.dropped_lines), "lines": list(data.dropped_lines)})
     return rep
