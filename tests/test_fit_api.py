@@ -223,3 +223,31 @@ def test_summary_prints_each_misfit_with_its_channel_unit():
     assert f"  rms misfit y_m: {rms:.4g} m" in lines
     assert f"  rms misfit y_kPa: {rms:.4g} kPa" in lines
     assert r.as_dict()["channel_units"] == {"y_m": "m", "y_kPa": "kPa"}
+
+
+def test_held_parameters_give_the_fit_of_the_others(decay_fit):
+    # holding c is the two-parameter fit with c fixed, and scipy's least squares of
+    # that two-parameter problem is the reference
+    c_held = 0.5
+    start = eqx.tree_at(lambda m: m.c, START, jnp.asarray(c_held))
+    channels = [Channel("y", predict_decay, T, OBS, SIGMA)]
+    r = fit(start, PARAMS, channels, SETTINGS, hold=np.array([False, False, True]))
+    # a held value may sit on its bound (an effect at its off value)
+    on_bound = fit(eqx.tree_at(lambda m: m.c, START, jnp.asarray(10.0)), PARAMS, channels,
+                   SETTINGS, hold=np.array([False, False, True]))
+    assert float(on_bound.estimates[2]) == 10.0
+
+    def res(p):
+        return (p[0] * np.exp(-p[1] * np.asarray(T)) + c_held - np.asarray(OBS)) / SIGMA
+
+    ref = scipy.optimize.least_squares(res, [1.0, 0.5], xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    np.testing.assert_allclose(np.asarray(r.estimates)[:2], ref.x, rtol=1e-7)
+    assert float(r.estimates[2]) == c_held
+    assert list(r.identifiable) == [True, True, False]
+    assert int(r.rank) == 2
+    part = r.part(np.array([True, True, False]))
+    assert part.names == ("a", "b")
+    jac = ref.jac
+    cov = np.linalg.inv(jac.T @ jac) * float(np.sum(ref.fun ** 2)) / (T.size - 2)
+    np.testing.assert_allclose(np.asarray(part.standard_errors), np.sqrt(np.diag(cov)),
+                               rtol=1e-4)

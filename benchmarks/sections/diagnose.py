@@ -23,30 +23,18 @@ import tempfile
 from pathlib import Path
 from time import perf_counter as now
 
+from hydrajax.io.schema import write_toml
 from hydrajax.workflows.diagnosis import Rig, generate, write_time_series
 
 from suite import section
 
-RIG_TOML = """[supply]
-PS = 1e7
-PR = 0.0
-[valve]
-alpha = 2e-5
-L = 1e-3
-[cylinder]
-A1 = 5e-4
-A2 = 5e-4
-V10 = 7e-5
-V20 = 7e-5
-stroke = 0.2
-beta = 1e9
-[load]
-m = 20.0
-b = 2000.0
-k = 0.0
-"""
 RIG = Rig(PS=1e7, PR=0.0, alpha=2e-5, L=1e-3, A1=5e-4, A2=5e-4, V10=7e-5, V20=7e-5,
           stroke=0.2, beta=1e9, m=20.0, b=2000.0)
+#: The rig file of ``RIG`` (SI units).
+RIG_FILE = {"supply": {"PS": RIG.PS, "PR": RIG.PR}, "valve": {"alpha": RIG.alpha, "L": RIG.L},
+            "cylinder": {"A1": RIG.A1, "A2": RIG.A2, "V10": RIG.V10, "V20": RIG.V20,
+                         "stroke": RIG.stroke, "beta": RIG.beta},
+            "load": {"m": RIG.m, "b": RIG.b, "k": RIG.k}}
 HIDDEN = {"coulomb_friction": {"mu": 200.0}}
 RATE = 1000.0
 
@@ -81,7 +69,7 @@ def run(ctx, out):
     res = {"rate_hz": RATE, "hidden": HIDDEN}
     with tempfile.TemporaryDirectory() as d:
         rig = Path(d) / "rig.toml"
-        rig.write_text(RIG_TOML)
+        write_toml(rig, RIG_FILE, "benchmark rig (SI units)")
         records = {}
         for key, duration in (("4k", 4.0), ("40k", 40.0)):
             t0 = now()
