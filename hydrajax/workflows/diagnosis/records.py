@@ -100,10 +100,10 @@ def heldout_mask(n: int, fraction: float) -> np.ndarray:
 
 
 #: Samples per multiple-shooting segment (default of ``segment_length``): 4 s at
-#: 1 kHz. Shorter segments are not faster on a 2-core CPU: at 4000 rows, 250-, 500-
-#: and 1000-sample segments took 1.5–1.6× the single-shooting calibration (about
-#: twice the solver steps for the extra start states, and a larger program to
-#: compile), see ``benchmarks/NOTES.md``.
+#: 1 kHz. Shorter segments are not faster on a 2-core CPU: at 4000 rows the first
+#: calibration in 1000-, 500- and 250-sample segments took 1.5–3× the
+#: single-shooting one (about twice the solver steps for the extra start states,
+#: and a larger program to compile), see ``benchmarks/NOTES.md``.
 SEGMENT_LENGTH = 4000
 #: Most segments of a record: a longer record gets longer segments, so that the
 #: fits' dense least-squares algebra (residuals × parameters², the parameters
@@ -112,7 +112,6 @@ MAX_SEGMENTS = 16
 #: States fitted at the start of each later segment (columns of ``segment_states``).
 SEGMENT_STATES = ("x_p", "v_p", "P_1", "P_2")
 _SEGMENT_STATE_COLUMNS = (0, 1, 2, 3)  # in the plant state
-_CONTINUITY_COLUMNS = (0, 2, 3)  # x_p, P_1, P_2 among SEGMENT_STATES
 
 
 def segment_starts(n: int, segment_length: int = SEGMENT_LENGTH) -> np.ndarray:
