@@ -29,6 +29,16 @@ DATA = REPO.parent / "shared" / "data" / "hydraulic_actuator" / "actuator_train.
 BASELINE_COMMIT = "04dfb8e"
 
 
+def export_baseline(folder) -> str | None:
+    """Write the ``hydrajax`` package of :data:`BASELINE_COMMIT` into ``folder`` (run the
+    baseline with ``cwd=folder``); ``None``, or why it could not."""
+    archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax | tar -x -C {folder}",
+                             shell=True, cwd=REPO, capture_output=True, text=True)
+    if archive.returncode:
+        return f"git archive {BASELINE_COMMIT}: {archive.stderr.strip()[-300:]}"
+    return None
+
+
 def hydrajax_fit(package_root, cache, timeout=3000):
     """``hydrajax fit sweeps/fit_actuator.toml --data DATA`` on the ``hydrajax`` package in
     ``package_root``, in a fresh process run from there (``python -m`` puts the current
@@ -68,11 +78,9 @@ def run(ctx, out):
         res["repeat"] = {"rc": rrc, "wall_s": rwall, **_digest(rsummary),
                          "stderr_tail": rerr if rrc else "", "load": os.getloadavg()}
     with tempfile.TemporaryDirectory() as d:
-        archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax | tar -x -C {d}",
-                                 shell=True, cwd=REPO, capture_output=True, text=True)
-        if archive.returncode:
-            res["baseline"] = {"skipped": f"git archive {BASELINE_COMMIT}: "
-                                          f"{archive.stderr.strip()[-300:]}"}
+        problem = export_baseline(d)
+        if problem:
+            res["baseline"] = {"skipped": problem}
         else:
             brc, bwall, bsummary, berr = hydrajax_fit(d, Path(d) / "unused-cache")
             res["baseline"] = {"commit": BASELINE_COMMIT, "rc": brc, "wall_s": bwall,
