@@ -40,7 +40,8 @@ def run(ctx, out):
     # the same batches with the engine's default devices (shard_map over one CPU device per
     # core); the wall time the target reads: build + compile + run on them
     devices = jax.devices()
-    if len(devices) > 1 and n % len(devices) == 0:
+    if len(devices) > 1 and n % len(devices) == 0 and not ctx.smoke:  # (not in --smoke: the
+        # engine's tests cover sharding; the smoke run checks the suite, in seconds)
         for name, stack in (("full", full), ("simple", simple)):
             t0 = now()
             fn, arrays = jr.sharded_batch(stack, ts, st, grid, devices)
