@@ -47,6 +47,8 @@ import sys
 import time
 from pathlib import Path
 
+from hydrajax.kernel.program_cache import FOLDER_VARIABLE
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO / ".." / "shared" / "data"
 DOCUMENTS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
@@ -272,6 +274,8 @@ def prepare_workdir(tmp: Path) -> tuple[Path, dict]:
     env["PYTHONUNBUFFERED"] = "1"  # stdout and stderr interleaved as printed
     env["MPLBACKEND"] = "Agg"
     env.pop("XLA_FLAGS", None)
+    # an empty program cache, as a new user has: the shown outputs are first runs
+    env[FOLDER_VARIABLE] = str(tmp / "cache")
     return work, env
 
 

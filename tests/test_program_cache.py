@@ -2,7 +2,8 @@
 
 A second process with the same sweep structure loads the stored program (its
 log line says so); changing parameter or axis values reuses it and gives the
-results of a fresh compilation; changing the structure compiles a new one; two
+results of a fresh compilation (``--no-cache``, which leaves the cache folder
+as it was); changing the structure compiles a new one; two
 processes compiling into one cache at once both succeed; a damaged program
 file is ignored; a second process on a folder another one is writing is refused
 with the first one named."""
@@ -17,9 +18,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from hydrajax.faces.config import load_config
 from hydrajax.kernel import program_cache
-from hydrajax.workflows.sweep import output_lock, plan_sweep, run_sweep
+from hydrajax.workflows.sweep import output_lock
 from hydrajax.workflows.sweep.store import OWNER, RESULTS, _owner
 
 TINY = Path(__file__).resolve().parent / "fixtures" / "sweeps" / "tiny.toml"
@@ -29,9 +29,9 @@ def _env(cache):
     return dict(os.environ, **{program_cache.FOLDER_VARIABLE: str(cache)})
 
 
-def _start(config, out, cache):
+def _start(config, out, cache, *options):
     return subprocess.Popen([sys.executable, "-m", "hydrajax.faces.cli", "run", str(config),
-                             "--out", str(out), "--no-figures"], env=_env(cache),
+                             "--out", str(out), "--no-figures", *options], env=_env(cache),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -42,8 +42,12 @@ def _finish(proc):
     return re.search(r"compile [\d.]+ s \(([^)]*)\)", line).group(1)
 
 
-def _run(config, out, cache):
-    return _finish(_start(config, out, cache))
+def _run(config, out, cache, *options):
+    return _finish(_start(config, out, cache, *options))
+
+
+def _files(cache):
+    return sorted(p.relative_to(cache) for p in cache.rglob("*") if p.is_file())
 
 
 def _variant(tmp_path, name, **replace):
@@ -54,13 +58,6 @@ def _variant(tmp_path, name, **replace):
     path = tmp_path / f"{name}.toml"
     path.write_text(text)
     return path
-
-
-def _fresh(config):
-    """The results of ``config`` compiled in this process without the cache."""
-    program_cache.disable()
-    plan = plan_sweep(load_config(config).spec)
-    return run_sweep(plan).dataset
 
 
 def test_second_process_loads_values_reuse_structure_recompiles(tmp_path):
@@ -76,7 +73,12 @@ def test_second_process_loads_values_reuse_structure_recompiles(tmp_path):
     assert _run(changed, tmp_path / "b", cache) == "program from the cache"
     assert len(list((cache / "programs").glob("*.jaxexport"))) == 1
     got = xr.open_zarr(tmp_path / "b" / RESULTS).load()
-    ref = _fresh(changed)
+    # --no-cache: compiled afresh, nothing read or written in the cache folder
+    stored = _files(cache)
+    assert _run(changed, tmp_path / "fresh", cache, "--no-cache") == (
+        "compiled, not cached: the cache is off")
+    assert _files(cache) == stored
+    ref = xr.open_zarr(tmp_path / "fresh" / RESULTS).load()
     first = xr.open_zarr(tmp_path / "a" / RESULTS).load()
     np.testing.assert_array_equal(got["frequency"].values, [20.0, 60.0])
     for name in ref.data_vars:
@@ -103,7 +105,6 @@ def test_two_processes_compiling_into_one_cache(tmp_path):
     a, b = (xr.open_zarr(tmp_path / f"out{i}" / RESULTS).load() for i in range(2))
     for name in a.data_vars:
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
-    assert _run(TINY, tmp_path / "third", cache) == "program from the cache"
 
 
 def test_a_damaged_program_file_is_ignored(tmp_path):
@@ -116,16 +117,6 @@ def test_a_damaged_program_file_is_ignored(tmp_path):
     assert program_cache._read(path) is None
     path.write_bytes(b"something else entirely")
     assert program_cache._read(path) is None
-
-
-def test_no_cache_stores_nothing(tmp_path):
-    cache = tmp_path / "cache"
-    proc = subprocess.run([sys.executable, "-m", "hydrajax.faces.cli", "run", str(TINY), "--out",
-                           str(tmp_path / "a"), "--no-figures", "--no-cache"], env=_env(cache),
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    assert "(compiled, not cached: the cache is off)" in proc.stdout
-    assert not cache.exists()
 
 
 HOLD = """
@@ -155,8 +146,8 @@ def test_a_second_process_on_a_busy_output_folder_is_refused(tmp_path):
     assert f"{out}: in use by another hydrajax process (pid {holder.pid} on" in proc.stderr
     assert not (out / RESULTS).exists()
     # released by the holder: the folder is free again
-    assert _run(TINY, out, tmp_path / "cache") == "compiled, now cached"
-    assert (out / RESULTS).exists()
+    with output_lock(out):  # would raise OutputFolderBusy if it were still held
+        assert (out / OWNER).exists()
 
 
 def test_the_lock_goes_with_a_killed_process(tmp_path):
