@@ -12,15 +12,21 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import AfterValidator, StrictStr, model_validator
+from pydantic import AfterValidator, StrictStr, ValidationInfo, field_validator, model_validator
 
 from ...io.cells import finite_number
 from ...io.errors import DataError
+from ...io.logger_files import FORMATS, LoggedChannel, is_logger_file, read_logged
 from ...io.schema import Quantity, Strict, load
+from ...units import factor
 from .rig import DEFAULT_FIT, FRICTION_VELOCITY, LEAKAGE_GAIN, RIG_PARAMETERS, Rig
 from .records import TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
+#: The SI unit of each column.
+COLUMN_UNITS = {"t": "s", "xv": "m", "xp": "m", "P1": "Pa", "P2": "Pa"}
+#: A logger file's sample interval may differ from the median by this fraction.
+UNIFORM_TIME_TOLERANCE = 1e-3
 #: Fewer rows than this cannot support a baseline calibration plus candidates.
 MIN_SAMPLES = 50
 #: A measured position may lie this fraction of the stroke beyond an end stop (sensor
@@ -33,8 +39,12 @@ PRESSURE_FLOOR = -101325.0
 PRESSURE_CEILING_FACTOR = 2.0
 
 
-def read_time_series(path, rig: Rig | None = None, *, drop_bad_rows: bool = False) -> TimeSeries:
-    """Read ``t, xv, xp, P1, P2`` (SI) from a CSV with a header row; extra columns are ignored.
+def read_time_series(path, rig: Rig | None = None, *, channels=None,
+                     drop_bad_rows: bool = False) -> TimeSeries:
+    """Read ``t, xv, xp, P1, P2`` (SI) from a CSV with a header row (extra columns are
+    ignored), or from a ``.mat``, HDF5 or TDMS file through the rig file's
+    ``channels`` table (:class:`ChannelsTable`; the time base from the file, see
+    :mod:`hydrajax.io.logger_files`, and it must be uniform).
 
     Refused: missing columns, unreadable or non-finite numbers, time not strictly
     increasing (non-monotone or duplicated), fewer than ``MIN_SAMPLES`` rows. Given the
@@ -46,8 +56,33 @@ def read_time_series(path, rig: Rig | None = None, *, drop_bad_rows: bool = Fals
 
     ``drop_bad_rows``: rows with an empty or non-finite (NaN, inf) cell in a required
     column — a logger's dropouts — are skipped instead of refused; their file lines
-    are in ``TimeSeries.dropped_lines``. Unreadable text is refused either way."""
+    (sample numbers, from 0, in a logger file) are in ``TimeSeries.dropped_lines``.
+    Unreadable text is refused either way."""
     path = Path(path)
+    if is_logger_file(path):
+        cols, lines, dropped, where = _read_logger_file(path, channels, drop_bad_rows)
+    else:
+        cols, lines, dropped = _read_csv(path, drop_bad_rows)
+        where = lambda k, c: f"{path}, line {lines[k]}, column {c!r}"  # noqa: E731
+    n = lines.size
+    if n < MIN_SAMPLES:
+        kept = f" after dropping {len(dropped)} bad rows" if dropped else ""
+        raise DataError(f"{path}: only {n} data rows{kept}; at least {MIN_SAMPLES} are needed to "
+                        "calibrate the baseline and test candidates")
+    dt = np.diff(cols["t"])
+    if np.any(dt <= 0):
+        k = int(np.argmax(dt <= 0))
+        what = "duplicated" if dt[k] == 0 else "decreasing (non-monotone)"
+        raise DataError(f"{where(k + 1, 't')}: time {float(cols['t'][k + 1])!r} "
+                        f"is {what} after {float(cols['t'][k])!r}; t must be strictly increasing")
+    if rig is not None:
+        _check_physical_range(path, cols, where, rig)
+    return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
+                      source=str(path), dropped_lines=tuple(dropped))
+
+
+def _read_csv(path, drop_bad_rows):
+    """(columns, file line of each row, dropped lines) of a CSV record."""
     try:
         with open(path, newline="") as f:
             table = [(line, r) for line, r in enumerate(csv.reader(f), start=1)
@@ -73,22 +108,44 @@ def read_time_series(path, rig: Rig | None = None, *, drop_bad_rows: bool = Fals
                        for cell, c in zip(cells, REQUIRED_COLUMNS)])
         lines.append(line)
     cols = dict(zip(REQUIRED_COLUMNS, np.asarray(values, float).reshape(-1, 5).T))
-    lines = np.asarray(lines, int)
-    n = lines.size
-    if n < MIN_SAMPLES:
-        kept = f" after dropping {len(dropped)} bad rows" if dropped else ""
-        raise DataError(f"{path}: only {n} data rows{kept}; at least {MIN_SAMPLES} are needed to "
-                        "calibrate the baseline and test candidates")
-    dt = np.diff(cols["t"])
-    if np.any(dt <= 0):
-        k = int(np.argmax(dt <= 0))
-        what = "duplicated" if dt[k] == 0 else "decreasing (non-monotone)"
-        raise DataError(f"{path}, line {lines[k + 1]}, column 't': time {float(cols['t'][k + 1])!r} "
-                        f"is {what} after {float(cols['t'][k])!r}; t must be strictly increasing")
-    if rig is not None:
-        _check_physical_range(path, cols, lines, rig)
-    return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
-                      source=str(path), dropped_lines=tuple(dropped))
+    return cols, np.asarray(lines, int), dropped
+
+
+def _read_logger_file(path, channels, drop_bad_rows):
+    """(columns, sample number of each row, dropped samples, labeller) of a logger file."""
+    if channels is None:
+        raise DataError(f"{path}: a {FORMATS[path.suffix.lower()]} record needs a [channels] "
+                        "table in the rig file naming the logged channel of each of "
+                        f"{', '.join(c for c in REQUIRED_COLUMNS if c != 't')} (and optionally t)")
+    wanted = channels.wanted()
+    values, time = read_logged(path, wanted)
+    if time is not None:
+        values["t"] = time
+    names = {c: f"channel {ch.name!r} ({c})" for c, ch in wanted.items()}
+    names.setdefault("t", "the file's time base (t)")
+    n = values["t"].size
+    bad = np.zeros(n, bool)
+    for c in REQUIRED_COLUMNS:
+        finite = np.isfinite(values[c])
+        if not finite.all() and not drop_bad_rows:
+            k = int(np.argmin(finite))
+            raise DataError(f"{path}, sample {k}, {names[c]}: {float(values[c][k])!r} is not a "
+                            "finite number (a dropout; --drop-bad-rows skips such samples)")
+        bad |= ~finite
+    samples = np.flatnonzero(~bad)
+    cols = {c: values[c][samples] for c in REQUIRED_COLUMNS}
+    dt = np.diff(values["t"])
+    if dt.size and np.all(dt > 0):
+        median = float(np.median(dt))
+        off = np.abs(dt - median) > UNIFORM_TIME_TOLERANCE * median
+        if off.any():
+            k = int(np.argmax(off))
+            raise DataError(f"{path}, sample {k + 1}, {names['t']}: interval {float(dt[k])!r} s "
+                            f"against the record's median {median!r} s; a logger record must "
+                            f"have a uniform time base (within {UNIFORM_TIME_TOLERANCE:g} of "
+                            "the interval)")
+    return (cols, samples, [int(k) for k in np.flatnonzero(bad)],
+            lambda k, c: f"{path}, sample {samples[k]}, {names[c]}")
 
 
 def _is_dropout(cell: str) -> bool:
@@ -101,7 +158,7 @@ def _is_dropout(cell: str) -> bool:
         return False
 
 
-def _check_physical_range(path, cols, lines, rig: Rig) -> None:
+def _check_physical_range(path, cols, where, rig: Rig) -> None:
     """Refuse values the rig cannot produce (see :func:`read_time_series`)."""
     if rig.PS > 1e5:
         for c in ("P1", "P2"):
@@ -120,7 +177,7 @@ def _check_physical_range(path, cols, lines, rig: Rig) -> None:
         if bad.size:
             k = int(bad[0])
             more = f" ({bad.size} rows in all)" if bad.size > 1 else ""
-            raise DataError(f"{path}, line {lines[k]}, column {c!r}: {float(cols[c][k])!r} {unit} "
+            raise DataError(f"{where(k, c)}: {float(cols[c][k])!r} {unit} "
                             f"is outside what the rig can produce, expected {expected}{more}; "
                             "a glitch or a unit error — correct or remove the row")
 
@@ -131,6 +188,12 @@ def _known_fit_names(names: tuple[str, ...]) -> tuple[str, ...]:
             raise ValueError(f"unknown parameter {n!r}; expected some of "
                              f"{sorted(RIG_PARAMETERS)}")
     return names
+
+
+def _non_empty(name: str) -> str:
+    if not name.strip():
+        raise ValueError("expected the name of a logged channel, got an empty string")
+    return name
 
 
 #: Rig-file names of the parameters a baseline calibration moves.
@@ -189,9 +252,49 @@ class OptionsTable(Strict):
     leakage_gain: Quantity("1", ge=0) = LEAKAGE_GAIN
 
 
+class LoggedChannelEntry(Strict):
+    """One entry of ``[channels]``: the logged channel's ``name`` in the file and the
+    ``unit`` it is logged in (default: the column's SI unit)."""
+
+    name: Annotated[StrictStr, AfterValidator(_non_empty)]
+    unit: StrictStr | None = None
+
+
+class ChannelsTable(Strict):
+    """``[channels]``: which logged channel of a ``.mat``, HDF5 or TDMS record is each
+    column, and in what unit (``xp = { name = "position", unit = "mm" }``). ``t`` is
+    optional: without it the time base comes from the file
+    (:mod:`hydrajax.io.logger_files`)."""
+
+    t: LoggedChannelEntry | None = None
+    xv: LoggedChannelEntry
+    xp: LoggedChannelEntry
+    P1: LoggedChannelEntry
+    P2: LoggedChannelEntry
+
+    @field_validator("t", "xv", "xp", "P1", "P2")
+    @classmethod
+    def _unit_of_the_right_dimension(cls, entry, info: ValidationInfo):
+        c = info.field_name
+        if entry is not None and entry.unit is not None:
+            try:
+                factor(entry.unit, COLUMN_UNITS[c])
+            except Exception:
+                kind = "time" if c == "t" else "length" if c.startswith("x") else "pressure"
+                raise ValueError(f"unit = {entry.unit!r}: expected a unit of {kind} "
+                                 f"(convertible to {COLUMN_UNITS[c]})") from None
+        return entry
+
+    def wanted(self) -> dict[str, LoggedChannel]:
+        """The mapped columns as :class:`~hydrajax.io.logger_files.LoggedChannel`."""
+        return {c: LoggedChannel(e.name, e.unit or COLUMN_UNITS[c], COLUMN_UNITS[c])
+                for c in REQUIRED_COLUMNS if (e := getattr(self, c)) is not None}
+
+
 class RigFile(Strict):
-    """A rig file: tables supply, valve, cylinder, load; optional fit and options.
-    Quantities are SI numbers or strings with units (``PS = "100 bar"``)."""
+    """A rig file: tables supply, valve, cylinder, load; optional fit, options and
+    channels (for records other than CSV). Quantities are SI numbers or strings with
+    units (``PS = "100 bar"``)."""
 
     supply: SupplyTable
     valve: ValveTable
@@ -199,6 +302,7 @@ class RigFile(Strict):
     load: LoadTable
     fit: FitTable = FitTable()
     options: OptionsTable = OptionsTable()
+    channels: ChannelsTable | None = None
 
     def rig(self) -> Rig:
         return Rig(**self.supply.model_dump(), **self.valve.model_dump(),
@@ -209,7 +313,12 @@ class RigFile(Strict):
 def read_rig(path) -> Rig:
     """The :class:`Rig` of a rig file (:class:`RigFile`); a problem raises
     :class:`~hydrajax.io.schema.ConfigError` naming the file and the key path."""
-    return load(RigFile, path).rig()
+    return read_rig_file(path).rig()
+
+
+def read_rig_file(path) -> RigFile:
+    """The rig file (:class:`RigFile`) as validated; problems as :func:`read_rig`."""
+    return load(RigFile, path)
 
 
 def write_time_series(path, data: TimeSeries) -> None:

@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 
+from ...io.logger_files import is_logger_file
 from ..fitting import FitParameter, FitSettings, ParameterSet
-from .data import read_rig, read_time_series
+from .data import read_rig_file, read_time_series
 from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
@@ -175,21 +176,26 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
                          segment_length: int | None = None, drop_bad_rows: bool = False,
                          log=None) -> dict:
     """:func:`diagnose_time_series` on the record ``data_path`` (a ``t, xv, xp, P1, P2``
-    CSV, :func:`~.data.read_time_series`) of the rig in ``rig_path``
+    CSV, or a ``.mat``/HDF5/TDMS file through the rig file's ``[channels]``;
+    :func:`~.data.read_time_series`) of the rig in ``rig_path``
     (:func:`~.data.read_rig`).
 
     ``segment_length``: samples per multiple-shooting segment (``None``:
     :data:`~.records.SEGMENT_LENGTH`). ``drop_bad_rows``: skip rows with empty or non-finite cells instead of refusing
-    the file; the report's ``dropped_rows`` counts them and lists their lines.
+    the file; the report's ``dropped_rows`` counts them and lists their lines
+    (sample numbers in a logger file).
 
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
     ``rig`` (the :class:`~.rig.Rig`)."""
-    rig = read_rig(rig_path)
-    data = read_time_series(data_path, rig, drop_bad_rows=drop_bad_rows)
+    rig_file = read_rig_file(rig_path)
+    rig = rig_file.rig()
+    data = read_time_series(data_path, rig, channels=rig_file.channels,
+                            drop_bad_rows=drop_bad_rows)
     if data.dropped_lines and log is not None:
         shown = ", ".join(map(str, data.dropped_lines[:10]))
+        what = "samples" if is_logger_file(data_path) else "lines"
         log(f"dropped {len(data.dropped_lines)} rows with empty or non-finite cells "
-            f"(lines {shown}{', …' if len(data.dropped_lines) > 10 else ''})")
+            f"({what} {shown}{', …' if len(data.dropped_lines) > 10 else ''})")
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
                                segment_length=SEGMENT_LENGTH if segment_length is None
                                else segment_length, log=log)
