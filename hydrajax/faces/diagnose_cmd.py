@@ -36,7 +36,7 @@ REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_afte
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
                "score_level", "bic_threshold", "substeps", "segments", "integration_error",
-               "warnings", "dropped_rows")
+               "warnings", "dropped_rows", "clipped")
 
 
 def register(subparsers) -> None:

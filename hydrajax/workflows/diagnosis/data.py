@@ -8,6 +8,7 @@ Every refusal names the file, the column or key path, and the problem.
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 from typing import Annotated
 
@@ -25,6 +26,12 @@ from .records import TimeSeries
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
 #: The SI unit of each column.
 COLUMN_UNITS = {"t": "s", "xv": "m", "xp": "m", "P1": "Pa", "P2": "Pa"}
+#: A run of at least this many equal samples at a channel's extreme is a clipped
+#: transducer (noise never repeats a value that often, least of all at its extreme).
+CLIP_RUN = 3
+#: More than this share of a channel clipped is refused: the transducer is saturated
+#: (or dead), not clipping at peaks.
+CLIP_SHARE_MAX = 0.5
 #: A logger file's sample interval may differ from the median by this fraction.
 UNIFORM_TIME_TOLERANCE = 1e-3
 #: Fewer rows than this cannot support a baseline calibration plus candidates.
@@ -79,6 +86,40 @@ def read_time_series(path, rig: Rig | None = None, *, channels=None,
         _check_physical_range(path, cols, where, rig)
     return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
                       source=str(path), dropped_lines=tuple(dropped))
+
+
+def with_clipping_masked(data: TimeSeries) -> TimeSeries:
+    """``data`` with its clipped transducer samples listed in ``clipped`` (masked in
+    every fit, :func:`~.records.time_series_channel`): runs of :data:`CLIP_RUN` or
+    more equal values at the extreme of ``xp``, ``P1`` or ``P2``
+    (:func:`clipped_samples`). More than :data:`CLIP_SHARE_MAX` of a channel so
+    (a saturated or dead transducer) raises :class:`DataError`."""
+    clipped, n = {}, data.t.size
+    for c in ("xp", "P1", "P2"):
+        values = getattr(data, c)
+        rows = clipped_samples(values)
+        if rows.size > CLIP_SHARE_MAX * n:
+            raise DataError(f"{data.source}, column {c!r}: {rows.size} of {n} samples sit at "
+                            f"the channel's limit {float(values[rows[0]])!r} (runs of {CLIP_RUN} "
+                            "or more equal values): the transducer is saturated or dead; "
+                            f"expected at most {CLIP_SHARE_MAX:g} of the record clipped")
+        if rows.size:
+            clipped[c] = tuple(int(k) for k in rows)
+    return dataclasses.replace(data, clipped=clipped)
+
+
+def clipped_samples(values, run: int = CLIP_RUN) -> np.ndarray:
+    """Row indices of ``values`` in runs of at least ``run`` consecutive samples equal
+    to the channel's maximum or minimum — a transducer clipping at its range."""
+    values = np.asarray(values, float)
+    out = np.zeros(values.size, bool)
+    for extreme in (np.max(values), np.min(values)):
+        at = np.concatenate([[False], values == extreme, [False]])
+        edges = np.flatnonzero(np.diff(at.astype(int)))
+        for start, stop in zip(edges[::2], edges[1::2]):
+            if stop - start >= run:
+                out[start:stop] = True
+    return np.flatnonzero(out)
 
 
 def _read_csv(path, drop_bad_rows):

@@ -38,6 +38,9 @@ class TimeSeries:
         source: where the data came from (file name or generator description).
         truth: for generated data, the hidden effects and strengths (else empty).
         dropped_lines: file lines skipped as dropouts when read (empty or non-finite cells).
+        clipped: ``{column: row indices}`` of samples of ``xp``, ``P1``, ``P2`` at a
+            transducer's limit (found when read, :func:`~.data.clipped_samples`):
+            masked, they carry no weight in any fit or gap.
     """
 
     t: np.ndarray
@@ -48,6 +51,7 @@ class TimeSeries:
     source: str = ""
     truth: dict = dataclasses.field(default_factory=dict)
     dropped_lines: tuple[int, ...] = ()
+    clipped: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self):
         n = np.size(self.t)
@@ -57,6 +61,13 @@ class TimeSeries:
             if a.ndim != 1 or a.size != n:
                 raise ParameterError(f"TimeSeries({self.source}): column {name!r} has shape "
                                      f"{a.shape}; expected ({n},) like t")
+
+    def valid(self) -> np.ndarray:
+        """(n, 3) False at the :attr:`clipped` samples of x_p, P_1, P_2."""
+        ok = np.ones((np.size(self.t), 3), bool)
+        for k, c in enumerate(("xp", "P1", "P2")):
+            ok[np.asarray(self.clipped.get(c, ()), int), k] = False
+        return ok
 
     @property
     def observed(self) -> np.ndarray:
@@ -162,6 +173,11 @@ def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fra
     them (BIC = χ² + p ln n, reduced χ² = χ²/(n − p)). With one segment the
     channel is the single-shooting one.
 
+    Clipped samples (``data.clipped``) are masked: weight 0 and not held out, so
+    they count in no fit, no gap and no residual count
+    (:func:`~hydrajax.workflows.effect_search.evaluate` counts training elements
+    of positive weight only).
+
     Returns the channel and the held-out mask (n + K − 1, 3) (True on held-out
     samples; the continuity rows are False)."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
@@ -172,11 +188,12 @@ def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fra
     t = data.t - data.t[0]
     idx = np.minimum(starts[:, None] + np.arange(length + 1)[None, :], n - 1)
     held = np.concatenate([heldout_mask(n, heldout_fraction), np.zeros(k - 1, bool)])
-    held2 = np.repeat(held[:, None], 3, axis=1)
+    valid = np.concatenate([data.valid(), np.ones((k - 1, 3), bool)])
+    held2 = np.repeat(held[:, None], 3, axis=1) & valid
     obs = np.concatenate([data.observed, np.zeros((k - 1, 3))])
     sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), obs.shape).copy()
     ch = Channel(",".join(CHANNELS), _SegmentedStates(substeps, n), jnp.asarray(t[idx]),
-                 obs, sig, (~held2).astype(float), "m,Pa,Pa")
+                 obs, sig, (~held2 & valid).astype(float), "m,Pa,Pa")
     return ch, held2
 
 

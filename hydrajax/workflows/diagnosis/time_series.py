@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from ...io.logger_files import is_logger_file
 from ..fitting import FitParameter, FitSettings, ParameterSet
-from .data import read_rig_file, read_time_series
+from .data import read_rig_file, read_time_series, with_clipping_masked
 from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
@@ -141,12 +142,18 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
     substeps = default_substeps(data, rig) if substeps is None else substeps
     channel, held = time_series_channel(data, substeps, sigma, heldout_fraction,
                                         segment_length)
-    n_train = int(np.sum(~held))  # the samples' and the continuity rows' residuals
+    # the samples' and the continuity rows' residuals (masked samples have weight 0)
+    n_train = int(np.sum(~held & (np.asarray(channel.weight) > 0)))
     cands = system_effects(rig, effects)
     n = data.t.size
+    valid = data.valid()
 
     def locate(model):
-        return localise_time_series(data, np.asarray(channel.predict(model))[:n], sigma, rig)
+        pred = np.asarray(channel.predict(model))[:n]
+        # a masked (clipped) sample adds no residual: its observation is the prediction
+        obs = np.where(valid, data.observed, pred)
+        seen = dataclasses.replace(data, xp=obs[:, 0], P1=obs[:, 1], P2=obs[:, 2])
+        return localise_time_series(seen, pred, sigma, rig)
 
     # the whole library rides along (held off) so that every candidate set shares
     # one compiled fit
@@ -183,22 +190,40 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
     ``segment_length``: samples per multiple-shooting segment (``None``:
     :data:`~.records.SEGMENT_LENGTH`). ``drop_bad_rows``: skip rows with empty or non-finite cells instead of refusing
     the file; the report's ``dropped_rows`` counts them and lists their lines
-    (sample numbers in a logger file).
+    (sample numbers in a logger file). Clipped transducer samples are masked
+    (:func:`~.data.with_clipping_masked`), logged and listed in ``clipped``.
 
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
     ``rig`` (the :class:`~.rig.Rig`)."""
     rig_file = read_rig_file(rig_path)
     rig = rig_file.rig()
-    data = read_time_series(data_path, rig, channels=rig_file.channels,
-                            drop_bad_rows=drop_bad_rows)
+    data = with_clipping_masked(read_time_series(data_path, rig, channels=rig_file.channels,
+                                                 drop_bad_rows=drop_bad_rows))
     if data.dropped_lines and log is not None:
         shown = ", ".join(map(str, data.dropped_lines[:10]))
         what = "samples" if is_logger_file(data_path) else "lines"
         log(f"dropped {len(data.dropped_lines)} rows with empty or non-finite cells "
             f"({what} {shown}{', …' if len(data.dropped_lines) > 10 else ''})")
+    for c, rows in data.clipped.items():
+        if log is not None:
+            log(f"{c}: {len(rows)} samples at the transducer's limit "
+                f"{float(getattr(data, c)[rows[0]]):.6g} {'m' if c == 'xp' else 'Pa'} "
+                f"(clipped; rows {_spans(rows)} from 0) masked: no fit or gap uses them")
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
                                segment_length=SEGMENT_LENGTH if segment_length is None
                                else segment_length, log=log)
     rep.update(record=data, rig=rig,
-               dropped_rows={"count": len(data.dropped_lines), "lines": list(data.dropped_lines)})
+               dropped_rows={"count": len(data.dropped_lines), "lines": list(data.dropped_lines)},
+               clipped={c: {"count": len(rows), "value": float(getattr(data, c)[rows[0]]),
+                            "rows": list(rows)} for c, rows in data.clipped.items()})
     return rep
+
+
+def _spans(rows, shown: int = 4) -> str:
+    """``"40-51, 90-95"``: consecutive row indices as spans (the first ``shown``)."""
+    spans, start = [], rows[0]
+    for a, b in zip(rows, list(rows[1:]) + [None]):
+        if b != a + 1:
+            spans.append(f"{start}-{a}" if a != start else f"{a}")
+            start = b
+    return ", ".join(spans[:shown]) + (", …" if len(spans) > shown else "")

@@ -27,7 +27,8 @@ class Evaluation:
 def evaluate(model, channels, masks) -> Evaluation:
     """Noise-normalised misfit: gap = √(mean((prediction − observed)/σ)²) per segment.
 
-    ``masks`` mark each channel's held-out rows (True). A gap of 1 is the noise
+    ``masks`` mark each channel's held-out rows (True); the training rows are the
+    others of positive weight (a masked sample has weight 0 and is in neither). A gap of 1 is the noise
     floor (residuals as large as the stated noise); with σ = 1 the gaps are rms
     errors in the data's unit. A two-dimensional channel whose name lists its
     columns separated by commas (``"x_p,P_1,P_2"``) is reported per column."""
@@ -39,9 +40,10 @@ def evaluate(model, channels, masks) -> Evaluation:
         z = (np.asarray(c.predict(model)) - np.asarray(c.observed)) / np.asarray(c.sigma)
         z = np.where(np.isfinite(z), z, 1e6)
         held = np.broadcast_to(np.asarray(held, bool), z.shape)
-        chi_t += float(np.sum(z[~held] ** 2))
+        train = ~held & (np.broadcast_to(np.asarray(c.weight), z.shape) > 0)
+        chi_t += float(np.sum(z[train] ** 2))
         chi_h += float(np.sum(z[held] ** 2))
-        n_t += int(np.sum(~held))
+        n_t += int(np.sum(train))
         n_h += int(np.sum(held))
         if z.ndim == 2 and getattr(c, "unit", "") and "," in c.name:
             names = c.name.split(",")
