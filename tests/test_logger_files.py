@@ -146,19 +146,17 @@ def test_missing_channel_unit_and_time_base_are_named(tmp_path):
         read_time_series(tdms)
 
 
-@pytest.mark.parametrize("edit, match", [
-    ('xp = { name = "pos_mm", unit = "mm" }', r"rig\.toml: channels\.xp: unit = 'bar': expected "
-                                               r"a unit of length \(convertible to m\)"),
-    ('xp = { name = "pos_mm", unit = "mm" }', r"channels\.xp: unit = 'furlongs_per_x': expected"),
-    ('xp = { name = "pos_mm", unit = "mm" }', r"channels\.xp\.name"),
+@pytest.mark.parametrize("entry, match", [
+    ('{ name = "pos_mm", unit = "bar" }', r"rig\.toml: channels\.xp: unit = 'bar': expected "
+                                          r"a unit of length \(convertible to m\)"),
+    ('{ name = "pos_mm", unit = "furlongs_per_x" }', r"channels\.xp: unit = 'furlongs_per_x': "
+                                                     r"expected"),
+    ('{ name = "", unit = "mm" }', r"channels\.xp\.name"),
 ])
-def test_bad_channel_map_names_file_and_key(tmp_path, edit, match):
+def test_bad_channel_map_names_file_and_key(tmp_path, entry, match):
     path = _rig(tmp_path)
-    replacement = {"bar'": 'xp = { name = "pos_mm", unit = "bar" }',
-                   "furlongs_per_x'": 'xp = { name = "pos_mm", unit = "furlongs_per_x" }',
-                   "name": 'xp = { name = "", unit = "mm" }'}
-    key = next(k for k in replacement if k in match)
-    path.write_text(path.read_text().replace(edit, replacement[key]))
+    path.write_text(path.read_text().replace('xp = { name = "pos_mm", unit = "mm" }',
+                                             f"xp = {entry}"))
     with pytest.raises(ConfigError, match=match):
         read_rig_file(path)
 

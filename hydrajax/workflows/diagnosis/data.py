@@ -21,7 +21,7 @@ from ...io.logger_files import FORMATS, LoggedChannel, is_logger_file, read_logg
 from ...io.schema import Quantity, Strict, load
 from ...units import factor
 from .rig import DEFAULT_FIT, FRICTION_VELOCITY, LEAKAGE_GAIN, RIG_PARAMETERS, Rig
-from .records import TimeSeries
+from .records import MEASURED_COLUMNS, TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
 #: The SI unit of each column.
@@ -95,7 +95,7 @@ def with_clipping_masked(data: TimeSeries) -> TimeSeries:
     (:func:`clipped_samples`). More than :data:`CLIP_SHARE_MAX` of a channel so
     (a saturated or dead transducer) raises :class:`DataError`."""
     clipped, n = {}, data.t.size
-    for c in ("xp", "P1", "P2"):
+    for c in MEASURED_COLUMNS:
         values = getattr(data, c)
         rows = clipped_samples(values)
         if rows.size > CLIP_SHARE_MAX * n:

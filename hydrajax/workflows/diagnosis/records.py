@@ -24,6 +24,8 @@ from ...kernel.solver import SolverSettings
 from ..fitting import Channel, FitParameter
 
 CHANNELS = ("x_p", "P_1", "P_2")
+#: The :class:`TimeSeries` columns of those channels, in the same order.
+MEASURED_COLUMNS = ("xp", "P1", "P2")
 CHANNEL_UNITS = ("m", "Pa", "Pa")
 #: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa.
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
@@ -65,7 +67,7 @@ class TimeSeries:
     def valid(self) -> np.ndarray:
         """(n, 3) False at the :attr:`clipped` samples of x_p, P_1, P_2."""
         ok = np.ones((np.size(self.t), 3), bool)
-        for k, c in enumerate(("xp", "P1", "P2")):
+        for k, c in enumerate(MEASURED_COLUMNS):
             ok[np.asarray(self.clipped.get(c, ()), int), k] = False
         return ok
 

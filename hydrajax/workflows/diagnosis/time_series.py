@@ -9,7 +9,7 @@ import numpy as np
 
 from ...io.logger_files import is_logger_file
 from ..fitting import FitParameter, FitSettings, ParameterSet
-from .data import read_rig_file, read_time_series, with_clipping_masked
+from .data import COLUMN_UNITS, read_rig_file, read_time_series, with_clipping_masked
 from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
@@ -207,7 +207,7 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
     for c, rows in data.clipped.items():
         if log is not None:
             log(f"{c}: {len(rows)} samples at the transducer's limit "
-                f"{float(getattr(data, c)[rows[0]]):.6g} {'m' if c == 'xp' else 'Pa'} "
+                f"{float(getattr(data, c)[rows[0]]):.6g} {COLUMN_UNITS[c]} "
                 f"(clipped; rows {_spans(rows)} from 0) masked: no fit or gap uses them")
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
                                segment_length=SEGMENT_LENGTH if segment_length is None
