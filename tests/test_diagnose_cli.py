@@ -178,11 +178,12 @@ def test_dropouts_are_refused_by_default_and_skipped_when_asked(tmp_path):
     np.testing.assert_array_equal(d.t, np.arange(60)[kept] * 1e-3)
 
 
-def test_drop_bad_rows_does_not_apply_to_a_bench_folder(tmp_path, capsys):
+@pytest.mark.parametrize("flag", ["--drop-bad-rows", "--robust"])
+def test_record_options_do_not_apply_to_a_bench_folder(tmp_path, capsys, flag):
     folder = tmp_path / "bench"
     folder.mkdir()
-    assert main(["diagnose", str(folder), "--out", str(tmp_path / "o"), "--drop-bad-rows"]) == 2
-    assert "--drop-bad-rows applies to a time-series CSV" in capsys.readouterr().err
+    assert main(["diagnose", str(folder), "--out", str(tmp_path / "o"), flag]) == 2
+    assert f"{flag} applies to a time-series record" in capsys.readouterr().err
 
 
 @pytest.mark.expensive

@@ -1,12 +1,12 @@
 """Time-series diagnosis on the ``resonance`` record (0.5 s at 800 Hz, two lines
 near the hydraulic frequency): cross-port leakage, spool lag, entrained air.
 
-Every effect named in each of three seeds here; ``-m expensive`` runs ten seeds
+Every effect named in seed 0 here (clean data: three seeds); ``-m expensive`` runs ten seeds
 and asks for the issue's 9 of 10. See ``hidden_effects`` for the rig and noise."""
 
 import pytest
 
-from hidden_effects import RESONANCE, TEN_SEEDS, check_named, diagnose_seeds, share_named
+from hidden_effects import RESONANCE, SEEDS, TEN_SEEDS, check_named, diagnose_seeds, share_named
 
 # (hidden effect, its strength, rival candidates)
 CASES = [
@@ -19,9 +19,10 @@ NONE_CANDIDATES = ["cylinder_leakage", "spool_dynamics", "entrained_air"]
 
 
 @pytest.mark.parametrize("name, strength, rivals", CASES, ids=[c[0] for c in CASES])
-def test_hidden_effect_is_named_in_every_seed(name, strength, rivals):
-    for rep in diagnose_seeds({name: strength}, RESONANCE, [name] + rivals):
-        check_named(rep, name, strength)
+def test_hidden_effect_is_named(name, strength, rivals):
+    # one seed here; ten under -m expensive (test_named_in_nine_of_ten_seeds)
+    (rep,) = diagnose_seeds({name: strength}, RESONANCE, [name] + rivals, SEEDS[:1])
+    check_named(rep, name, strength)
 
 
 def test_clean_data_answers_none():

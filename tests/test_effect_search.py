@@ -13,16 +13,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import optimize, stats
 
 from hydrajax._checks import ParameterError
 from hydrajax.workflows.effect_search import (
     Effect,
     EffectParameter,
     SearchOptions,
+    at_noise_floor,
     bic,
     evaluate,
     full_parameters,
+    huber_channels,
+    noise_floor_chi2,
     refit_each,
     score_tests,
     search,
@@ -249,7 +252,115 @@ def test_two_candidates_explaining_the_same_thing_are_alternatives():
     ({"refit_top": 0}, r"refit_top=0"),
     ({"score_level": 1.5}, r"score_level=1.5"),
     ({"max_effects": -1}, r"max_effects=-1"),
+    ({"noise_floor_z": 0.0}, r"noise_floor_z=0.0\): must be > 0"),
+    ({"noise_floor_z": 3.0, "noise": "estimated"}, r"noise_floor_z=3.0\) needs noise='known'"),
+    ({"refit_rest": True}, r"refit_rest=True\) needs noise_floor_z"),
 ])
 def test_options_are_checked(kw, match):
     with pytest.raises(ParameterError, match=match):
         SearchOptions(**kw)
+
+
+def test_noise_floor_bound_is_the_chi2_quantile():
+    # the chi-square quantile at Phi(z) against scipy's, to a small share of the
+    # spread sqrt(2n) (the normal approximation n + 3 sqrt(2n) is 0.15 spread low at
+    # n = 600)
+    for n in (100, 600, 3600, 12000):
+        exact = stats.chi2.ppf(stats.norm.cdf(3.0), n)
+        assert abs(noise_floor_chi2(n, 3.0) - exact) < 0.01 * math.sqrt(2 * n)
+    # and under noise alone about Phi(3) of the held-out chi2 fall below it
+    rng = np.random.default_rng(0)
+    chi2 = np.sum(rng.normal(size=(4000, 600)) ** 2, axis=1)
+    assert np.mean(chi2 <= noise_floor_chi2(600, 3.0)) == pytest.approx(
+        stats.norm.cdf(3.0), abs=0.004)
+
+
+def test_search_refits_nothing_at_the_noise_floor():
+    # a weak bump: its score test is significant on the training rows, but the
+    # held-out residuals of the baseline are consistent with the noise alone
+    y = _data({"bump": 0.08}, seed=1)
+    model, pset, ch = _baseline(y, [BUMP])
+    n_train = int(np.sum(~HELD))
+    free = np.arange(len(pset)) < 2
+    opts = SearchOptions(noise_floor_z=3.0)
+    found = search(model, pset, free, [BUMP], [ch], [HELD], n_train, refit_each([ch], FIT), opts)
+    (rnd,) = found.rounds
+    # the bound by hand: the baseline's held-out chi2 from numpy least squares
+    _, coef = _rss(y, [])
+    z = (y - DESIGN[:, :2] @ coef) / SIGMA
+    n_held = int(np.sum(HELD))
+    assert float(np.sum(z[HELD] ** 2)) <= stats.chi2.ppf(stats.norm.cdf(3.0), n_held)
+    assert rnd.significant == ["bump"] and rnd.at_noise_floor
+    assert rnd.refits == {} and found.added == []
+    # without the floor the same data get the bump refitted
+    (plain,) = search(model, pset, free, [BUMP], [ch], [HELD], n_train,
+                      refit_each([ch], FIT), SearchOptions()).rounds
+    assert not plain.at_noise_floor and "bump" in plain.refits
+
+
+def test_search_stops_once_the_model_reaches_the_noise_floor():
+    y = _data({"bump": 0.5}, seed=3)
+    model, pset, ch = _baseline(y, [BUMP, STEP])
+    n_train = int(np.sum(~HELD))
+    found = search(model, pset, np.arange(len(pset)) < 2, [STEP, BUMP], [ch], [HELD], n_train,
+                   refit_each([ch], FIT), SearchOptions(noise_floor_z=3.0))
+    assert found.added == ["bump"]
+    first, second = found.rounds
+    assert not first.at_noise_floor and not at_noise_floor(first.before, 3.0)
+    assert second.at_noise_floor and second.refits == {}
+    assert at_noise_floor(evaluate(found.model, [ch], [HELD]), 3.0)
+
+
+def test_the_rest_is_refitted_when_no_refit_reaches_the_noise_floor():
+    # bump and step both hidden: refitting only the top-scored candidate leaves the
+    # other's signature, above the floor, so the rest is refitted in the same round
+    y = _data({"bump": 0.5, "step": 0.5}, seed=7)
+    model, pset, ch = _baseline(y, [BUMP, STEP, POLY])
+    n_train = int(np.sum(~HELD))
+    free = np.arange(len(pset)) < 2
+    opts = SearchOptions(refit_top=1, noise_floor_z=3.0, refit_rest=True, max_effects=1)
+    (rnd,) = search(model, pset, free, [BUMP, STEP, POLY], [ch], [HELD], n_train,
+                    refit_each([ch], FIT), opts).rounds
+    assert rnd.refitted_rest
+    assert set(rnd.refits) == {"bump", "step", "poly"}
+    assert not any(at_noise_floor(c.evaluation, 3.0) for c in rnd.refits.values())
+    # without it only the top-scored one is refitted
+    (plain,) = search(model, pset, free, [BUMP, STEP, POLY], [ch], [HELD], n_train,
+                      refit_each([ch], FIT), SearchOptions(refit_top=1, noise_floor_z=3.0,
+                                                           max_effects=1)).rounds
+    assert list(plain.refits) == [plain.significant[0]] and not plain.refitted_rest
+    # each refit's BIC change is the exact least-squares one
+    rss_b, _ = _rss(y, [])
+    for name in ("bump", "step"):
+        rss_e, _ = _rss(y, [name])
+        expected = (rss_e - rss_b) / SIGMA**2 + math.log(n_train)
+        assert rnd.refits[name].delta_bic == pytest.approx(expected, rel=1e-6)
+
+
+def test_huber_weights_converge_to_the_huber_estimate_of_scipy():
+    # three gross outliers among the training rows and one among the held-out ones
+    y = _data({}, seed=8)
+    bad = [10, 50, 120, 3]  # row 3 is held out
+    y[bad] += np.array([3.0, -4.0, 5.0, 6.0])
+    ch = _channel(y)
+    model = fit(Linear(), BASE, [ch], FIT).model
+    for _ in range(30):  # iteratively reweighted least squares
+        chs, w = huber_channels(model, [ch], [HELD], 3.0)
+        model = fit(model, BASE, chs, FIT).model
+    # the weights by hand: w = min(1, c s/|z|), s = 1.4826 median |z| over every row
+    z = (DESIGN[:, :2] @ np.asarray(model.coef[:2]) - y) / SIGMA
+    s = 1.4826 * np.median(np.abs(z))
+    assert w.scale["y"] == pytest.approx(s, rel=1e-3)
+    np.testing.assert_allclose(w.weights[0], np.minimum(1, 3.0 * w.scale["y"] / np.abs(z)),
+                               rtol=1e-5)
+    # the outliers (the held-out one too) and at most a Gaussian sample or two beyond 3 s
+    assert set(bad) <= set(w.rows["y"]) and len(w.rows["y"]) <= len(bad) + 2
+    np.testing.assert_allclose(np.asarray(chs[0].sigma), SIGMA / np.sqrt(w.weights[0]))
+    # the fixed point is Huber's M-estimate at that scale: scipy's robust least squares
+    a = DESIGN[~HELD, :2]
+    ref = optimize.least_squares(lambda b: (a @ b - y[~HELD]) / SIGMA, np.zeros(2),
+                                 loss="huber", f_scale=3.0 * w.scale["y"], xtol=1e-14,
+                                 ftol=1e-14, gtol=1e-14)
+    np.testing.assert_allclose(np.asarray(model.coef[:2]), ref.x, rtol=1e-6)
+    plain = np.linalg.lstsq(a, y[~HELD], rcond=None)[0]
+    assert np.max(np.abs(plain - ref.x)) > 10 * np.max(np.abs(np.asarray(model.coef[:2]) - ref.x))

@@ -35,8 +35,8 @@ from .figures.diagnosis import bench_figures, time_series_figures
 REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after",
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
-               "score_level", "bic_threshold", "substeps", "segments", "integration_error",
-               "warnings", "dropped_rows", "clipped")
+               "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps", "segments", "integration_error",
+               "warnings", "dropped_rows", "clipped", "robust")
 
 
 def register(subparsers) -> None:
@@ -67,6 +67,10 @@ def register(subparsers) -> None:
     p.add_argument("--drop-bad-rows", action="store_true",
                    help="time-series CSV: skip rows with an empty or non-finite (NaN, inf) cell "
                         "instead of refusing the file; diagnosis.json lists them")
+    p.add_argument("--robust", action="store_true",
+                   help="time-series CSV: down-weight outlying samples (Huber, beyond 3 robust "
+                        "standard deviations of the calibrated baseline's residuals); "
+                        "diagnosis.json gives the robust scale and lists the rows")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     p.set_defaults(func=run_diagnose)
 
@@ -97,7 +101,7 @@ def _run_series(args, names):
         raise ConfigError(f"--segment-length {args.segment_length}: expected an integer >= 2")
     rep = diagnose_record_file(args.data, args.rig, effects=names, substeps=args.substeps,
                                segment_length=args.segment_length,
-                               drop_bad_rows=args.drop_bad_rows, log=print)
+                               drop_bad_rows=args.drop_bad_rows, robust=args.robust, log=print)
     out = Path(args.out)
     write_json(out / "diagnosis.json", _report(rep) | {"data": str(args.data),
                                                       "rig": str(args.rig),
@@ -117,9 +121,10 @@ def _quantity(option, value, unit):
 
 
 def _run_bench(args, names):
-    if args.drop_bad_rows:
-        raise ConfigError(f"{args.data}: --drop-bad-rows applies to a time-series CSV; a bench "
-                          "folder's curves are read whole")
+    for flag, given in (("--drop-bad-rows", args.drop_bad_rows), ("--robust", args.robust)):
+        if given:
+            raise ConfigError(f"{args.data}: {flag} applies to a time-series record; a bench "
+                              "folder's curves are read whole and fitted by least squares")
     ps = _quantity("--supply-pressure", args.supply_pressure, "Pa")
     dpf = _quantity("--flow-pressure-drop", args.flow_pressure_drop, "Pa")
     rated = _quantity("--rated-current", args.rated_current, "A")
@@ -140,6 +145,11 @@ def _print(rep):
     print(f"effect: {rep['effect']}; added: {rep['effects']}")
     print(f"gap before {rep['gap_before']:.4g} σ, after {rep['gap_after']:.4g} σ "
           "(held-out rms residual in noise standard deviations; 1 σ = the noise floor)")
+    if rep.get("at_noise_floor", [False])[:1] == [True]:
+        print(f"the baseline is at the noise floor (held-out gap ≤ {rep['noise_floor_gap']:.4g} σ, "
+              "the 99.87 % bound of noise alone): nothing refitted"
+              + (f"; significant but below the noise: {', '.join(rep['suspects'])}"
+                 if rep["suspects"] else ""))
     for w in rep["where"]:
         print("  " + w["statement"])
     for w in rep.get("warnings", []):

@@ -24,7 +24,7 @@ from .records import (
     time_series_channel,
     with_segment_states,
 )
-from .workflow import diagnose
+from .workflow import HUBER_THRESHOLD, diagnose
 
 #: Fewest RK4 steps per sample interval. On the test rig (f_h = 95 Hz) 8 steps
 #: keep the fixed-step prediction within 0.1 σ of a tight adaptive solve for
@@ -115,7 +115,7 @@ def default_substeps(data, rig) -> int:
 def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fraction=0.3,
                          substeps: int | None = None, segment_length: int = SEGMENT_LENGTH,
                          fit_settings: FitSettings = DEFAULT_FIT, refit_top=2, max_effects=3,
-                         log=None):
+                         robust: float | None = None, log=None):
     """Find the missing effect(s) in ``data`` (a :class:`TimeSeries`) of ``rig``.
 
     Args:
@@ -134,6 +134,11 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
             continuity rows tie the segments together
             (:func:`~.records.time_series_channel`). A record of at most
             ``segment_length`` + 1 rows is fitted by single shooting.
+        robust: Huber threshold c in robust standard deviations (``None``: plain
+            least squares; :data:`~.workflow.HUBER_THRESHOLD` is the CLI's
+            ``--robust``): samples whose baseline residual exceeds c times the
+            robust scale are down-weighted (:func:`~.workflow.diagnose`); the
+            report's ``robust`` lists them per channel.
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
     plus ``prediction`` callables for plotting."""
@@ -159,8 +164,8 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
     # one compiled fit
     rep = diagnose(plant, baseline_parameters(rig, plant), cands, [channel], [held],
                    fit_settings, n_train, library=system_effects(rig), refit_top=refit_top,
-                   max_effects=max_effects, locate=locate, log=log)
-    rep["channel"] = channel
+                   max_effects=max_effects, locate=locate, log=log, robust=robust)
+    rep["channel"] = rep.pop("channels")[0]  # with the robust σ when down-weighted
     rep["heldout"] = held[:n]  # the samples' rows (the continuity rows follow in the channel)
     rep["substeps"] = substeps
     rep["segments"] = int(held.shape[0] - n + 1)
@@ -181,7 +186,7 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 
 def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | None = None,
                          segment_length: int | None = None, drop_bad_rows: bool = False,
-                         log=None) -> dict:
+                         robust: bool = False, log=None) -> dict:
     """:func:`diagnose_time_series` on the record ``data_path`` (a ``t, xv, xp, P1, P2``
     CSV, or a ``.mat``/HDF5/TDMS file through the rig file's ``[channels]``;
     :func:`~.data.read_time_series`) of the rig in ``rig_path``
@@ -192,6 +197,8 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
     the file; the report's ``dropped_rows`` counts them and lists their lines
     (sample numbers in a logger file). Clipped transducer samples are masked
     (:func:`~.data.with_clipping_masked`), logged and listed in ``clipped``.
+    ``robust``: down-weight outlying samples (Huber at
+    :data:`~.workflow.HUBER_THRESHOLD` robust standard deviations; report ``robust``).
 
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
     ``rig`` (the :class:`~.rig.Rig`)."""
@@ -211,7 +218,8 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
                 f"(clipped; rows {_spans(rows)} from 0) masked: no fit or gap uses them")
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
                                segment_length=SEGMENT_LENGTH if segment_length is None
-                               else segment_length, log=log)
+                               else segment_length,
+                               robust=HUBER_THRESHOLD if robust else None, log=log)
     rep.update(record=data, rig=rig,
                dropped_rows={"count": len(data.dropped_lines), "lines": list(data.dropped_lines)},
                clipped={c: {"count": len(rows), "value": float(getattr(data, c)[rows[0]]),

@@ -3,6 +3,10 @@
     report = diagnose(model, base_params, effects, channels, masks, fit_settings, n_train)
 
 1. the baseline parameters are fitted (training rows only: held-out rows have weight 0);
+   with ``robust`` the residuals beyond ``robust`` robust standard deviations
+   are then down-weighted (Huber, :func:`~hydrajax.workflows.effect_search.huber_channels`)
+   and the baseline refitted, up to ``ROBUST_ITERATIONS`` times until the
+   down-weighted rows stop changing; everything after sees those weights;
 2. the effect search (:func:`hydrajax.workflows.effect_search.search`) with known
    noise: every remaining candidate gets a score test at strength 0, the
    ``refit_top`` candidates with the largest significant score are refitted
@@ -20,13 +24,23 @@
 
 The answer (``effect``):
 
-* the name of the first effect added;
-* ``"none"`` when no candidate's score test is significant (p < ``SCORE_LEVEL``)
-  on the calibrated baseline;
-* ``"cannot tell"`` when some score test is significant but no refit gives
-  strong evidence confirmed on the held-out segment — a weak effect, or one the
-  data do not separate from noise; ``suspects`` then lists the candidates in
-  score order.
+* ``"none"`` when the calibrated baseline's held-out residuals are consistent
+  with the stated noise alone — their χ² below its Φ(``NOISE_FLOOR_Z``) = 99.87 %
+  quantile, about n + 3√(2n) for n held-out residuals
+  (:func:`~hydrajax.workflows.effect_search.noise_floor_chi2`; the report's
+  ``noise_floor_gap`` is that bound as a gap): whatever a candidate could still
+  add is below what the noise lets a record show, however significant its
+  score test (a record of thousands of samples makes any small mismatch
+  significant — of the command's shape between samples, say); such
+  candidates are listed in ``suspects``. The same bound ends the search in
+  later rounds: no effect is added to a model already at the noise floor;
+* the name of the first effect added (when no refit of the significant
+  candidates reaches the noise floor the others are refitted too:
+  ``SearchOptions.refit_rest``);
+* ``"cannot tell"`` when the baseline is above the noise floor but no refit
+  gives strong evidence confirmed on the held-out segment — a weak effect,
+  one the data do not separate from noise, one the library lacks, or a bad
+  record; ``suspects`` lists the significant candidates in score order.
 """
 
 from __future__ import annotations
@@ -41,6 +55,8 @@ from ..effect_search import (
     evaluate,
     fit_free,
     full_parameters,
+    huber_channels,
+    noise_floor_chi2,
     refit_each,
     search,
 )
@@ -48,6 +64,17 @@ from ..fitting.parameters import ParameterSet
 
 #: Strong evidence on the Kass–Raftery scale: BIC must fall by more than this.
 BIC_STRONG = 10.0
+
+#: Held-out residuals whose χ² lies below its quantile Φ(NOISE_FLOOR_Z) under noise
+#: alone are at the noise floor (module doc).
+NOISE_FLOOR_Z = 3.0
+
+#: Huber threshold of ``--robust`` [robust standard deviations]: above Huber's 1.345
+#: (95 % efficiency under Gaussian noise) so that a missing effect's signature,
+#: which sets the robust scale, keeps its weight; a glitch of tens of σ does not.
+HUBER_THRESHOLD = 3.0
+#: Most reweighting passes of the robust baseline.
+ROBUST_ITERATIONS = 4
 
 #: Step budget of a candidate's refit (each of its starts). A start in the wrong
 #: basin (a baseline that absorbed a spool lag into β and b) drives the strength
@@ -73,6 +100,9 @@ def _progress(say):
             say(f"round {rnd.number}: scores " + ", ".join(
                 f"{s['effect']} {s['score_scaled']:.3g} (p={s['p_value']:.2g})"
                 for s in rnd.scores))
+            if rnd.at_noise_floor:
+                say(f"  held-out gap {rnd.before.gap_heldout:.4g} σ is at the noise floor: "
+                    "no refit")
             return
         for name, c in rnd.refits.items():
             note = "" if bool(c.fit.converged) else \
@@ -96,7 +126,8 @@ def _ranking(rnd):
 
 
 def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train, *,
-             library=None, refit_top=2, max_effects=3, locate=None, log=None, use_prior=True):
+             library=None, refit_top=2, max_effects=3, locate=None, log=None, use_prior=True,
+             robust: float | None = None):
     """Run the diagnosis (module doc). ``locate(model) -> findings`` describes the residuals.
 
     Returns a dict: ``effect``, ``effects``, ``ranking`` (per round, every
@@ -114,7 +145,11 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
 
     With ``use_prior`` every refit also starts from the uncalibrated values of
     the baseline parameters in ``model`` (see
-    :func:`~hydrajax.workflows.effect_search.refit_with`)."""
+    :func:`~hydrajax.workflows.effect_search.refit_with`).
+
+    ``robust``: the Huber threshold c (e.g. :data:`HUBER_THRESHOLD`; ``None``: plain
+    least squares). The report's ``robust`` then gives c, the robust scale per
+    column and the down-weighted rows per column."""
     say = log or (lambda *a: None)
     channels = tuple(channels)
     library = list(effects) if library is None else list(library)
@@ -133,18 +168,38 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     state = ("converged" if bool(base.converged) else
              f"not converged in {int(base.num_steps)} steps ({base.message.split('.')[0]})")
     say(f"baseline: {state}, reduced chi2 {float(base.reduced_chi2):.4g}")
-    ev0 = evaluate(base.model, channels, masks)
-    where = locate(base.model) if locate is not None else []
     options = SearchOptions(noise="known", bic_threshold=BIC_STRONG, refit="significant",
                             refit_top=refit_top, score_level=SCORE_LEVEL,
-                            max_effects=max_effects)
-    found = search(base.model, pset, free, effects, channels, masks, n_train,
-                   refit_each(channels, refit_settings, prior=prior if use_prior else None),
-                   options, watch=_progress(say))
+                            max_effects=max_effects, noise_floor_z=NOISE_FLOOR_Z,
+                            refit_rest=True)
+    stated, robust_report = channels, None
+    # with ``robust``: pass 1 takes the Huber weights from the calibrated baseline
+    # (whose misfit sets the robust scale), pass 2 from pass 1's final model (which
+    # explains the record, so that a glitch stands out against the noise alone)
+    for k in range(2 if robust is not None else 1):
+        if robust is not None:
+            reference, seen = (base.model if k == 0 else found.model), None
+            for _ in range(ROBUST_ITERATIONS if k == 0 else 1):
+                channels, weights = huber_channels(reference, stated, masks, robust)
+                base = fit_free(base.model, pset, free, channels, fit_settings)
+                if weights.rows == seen:
+                    break
+                seen, reference = weights.rows, base.model
+            robust_report = weights.as_dict()
+            say(f"robust pass {k + 1} (Huber, c = {robust:g} robust sd): scale "
+                + ", ".join(f"{n} {v:.3g}" for n, v in weights.scale.items())
+                + f"; {weights.count} residuals down-weighted"
+                + "".join(f"; {n}: rows {_rows(v)}" for n, v in weights.rows.items() if v)
+                + f"; baseline reduced chi2 {float(base.reduced_chi2):.4g}")
+        found = search(base.model, pset, free, effects, channels, masks, n_train,
+                       refit_each(channels, refit_settings, prior=prior if use_prior else None),
+                       options, watch=_progress(say))
+    ev0 = evaluate(base.model, channels, masks)
+    where = locate(base.model) if locate is not None else []
     verdict, suspects = None, []
     if found.rounds and found.rounds[0].added is None:
         first = found.rounds[0]
-        verdict = "cannot tell" if first.significant else "none"
+        verdict = "none" if first.at_noise_floor else "cannot tell"
         suspects = list(first.significant)
     alternatives = {r.added: r.alternatives for r in found.rounds if r.added is not None}
     current, current_fit = found.model, found.fit if found.added else base
@@ -179,4 +234,13 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
         "models": {"baseline": base.model, "final": current},
         "score_level": SCORE_LEVEL,
         "bic_threshold": BIC_STRONG,
+        "noise_floor_gap": (float(np.sqrt(noise_floor_chi2(ev0.n_heldout, NOISE_FLOOR_Z)
+                                          / ev0.n_heldout)) if ev0.n_heldout else None),
+        "at_noise_floor": [r.at_noise_floor for r in found.rounds],
+        "robust": robust_report,
+        "channels": channels,
     }
+
+
+def _rows(rows, shown: int = 8) -> str:
+    return ", ".join(map(str, rows[:shown])) + (f", … ({len(rows)})" if len(rows) > shown else "")

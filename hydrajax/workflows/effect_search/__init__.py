@@ -11,7 +11,8 @@ One engine for every "which augmentation does the data ask for" question
 * :func:`refit_with`, :func:`refit_each` — refits (a caller may pass its own strategy);
 * :func:`evaluate`, :func:`bic` — training/held-out misfit and the criterion
   (noise known or estimated);
-* :func:`search`, :class:`SearchOptions` — the loop and its options.
+* :func:`search`, :class:`SearchOptions` — the loop and its options;
+* :func:`huber_channels` — outlying residuals down-weighted (Huber) as larger σ.
 """
 
 from .effects import Effect as Effect, EffectParameter as EffectParameter
@@ -25,6 +26,7 @@ from .refit import (
     refit_with as refit_with,
     strictly_inside as strictly_inside,
 )
+from .robust import RobustWeights as RobustWeights, huber_channels as huber_channels
 from .score import (
     SCORE_LEVEL as SCORE_LEVEL,
     chi2_sf as chi2_sf,
@@ -38,5 +40,7 @@ from .search import (
     Round as Round,
     SearchOptions as SearchOptions,
     SearchResult as SearchResult,
+    at_noise_floor as at_noise_floor,
+    noise_floor_chi2 as noise_floor_chi2,
     search as search,
 )

@@ -17,13 +17,19 @@ Starting from a calibrated ``model`` (every candidate off), each round
    the accepted one of lowest BIC is added, the others within
    ``bic_threshold`` of it are its ``alternatives``;
 
-and stops when no candidate is significant (``refit="significant"``), none is
-accepted, none remains or ``options.max_effects`` were added.
+(with ``options.refit_rest``, when no refit reaches the noise floor, the
+other candidates are refitted too — also when none is significant) and stops
+when the current model's held-out residuals are already
+consistent with noise alone (``options.noise_floor_z``, :func:`at_noise_floor`:
+the round is scored, for the report, but nothing is refitted), when no
+candidate is significant (``refit="significant"``), none is accepted, none
+remains or ``options.max_effects`` were added.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -54,6 +60,14 @@ class SearchOptions:
             the bound its off value sits on scores 0 (:func:`.score.score_tests`).
         score_level: significance level of the score test [-] (in (0, 1)).
         max_effects: most effects added (>= 0).
+        noise_floor_z: a round whose model's held-out χ² is below its quantile
+            Φ(``noise_floor_z``) under noise alone refits nothing
+            (:func:`at_noise_floor`; ``noise="known"`` only); ``None``: never.
+        refit_rest: when none of the round's refits reaches the noise floor, refit
+            the remaining candidates too before choosing (needs ``noise_floor_z``).
+            The score test is local (strength → 0): a strong effect far from
+            linear at its off value — a 5 ms spool lag at 80 Hz, ωτ = 2.5 — can
+            score below weaker, wrong candidates and never be refitted otherwise.
     """
 
     noise: str = "known"
@@ -63,6 +77,8 @@ class SearchOptions:
     one_sided: bool = False
     score_level: float = SCORE_LEVEL
     max_effects: int = 3
+    noise_floor_z: float | None = None
+    refit_rest: bool = False
 
     def __post_init__(self):
         owner = "SearchOptions"
@@ -80,6 +96,36 @@ class SearchOptions:
         if not (isinstance(self.max_effects, int) and self.max_effects >= 0):
             raise ParameterError(f"{owner}(max_effects={self.max_effects!r}): must be an "
                                  "integer >= 0")
+        if self.noise_floor_z is not None:
+            if not self.noise_floor_z > 0:
+                raise ParameterError(f"{owner}(noise_floor_z={self.noise_floor_z}): must be "
+                                     "> 0 or None")
+            if self.noise != "known":
+                raise ParameterError(f"{owner}(noise_floor_z={self.noise_floor_z}) needs "
+                                     f"noise='known' (got {self.noise!r}): the floor is the "
+                                     "stated noise level")
+        if self.refit_rest and self.noise_floor_z is None:
+            raise ParameterError(f"{owner}(refit_rest=True) needs noise_floor_z: the rest is "
+                                 "refitted when no refit reaches the noise floor")
+
+
+def noise_floor_chi2(n_heldout: int, z: float) -> float:
+    """Held-out χ² below which residuals are consistent with noise alone: the
+    quantile Φ(z) of the χ² distribution with n degrees of freedom.
+
+    Under a correct model with the stated noise, the χ² of n independent
+    held-out residuals has mean n and standard deviation √(2n); the quantile is
+    the Wilson–Hilferty approximation n (1 − 2/(9n) + z √(2/(9n)))³ (Johnson,
+    Kotz & Balakrishnan, *Continuous Univariate Distributions* vol. 1, §18.5),
+    within 0.01 √(2n) of the exact quantile for n ≥ 100 at z = 3."""
+    c = 2.0 / (9.0 * n_heldout)
+    return n_heldout * (1.0 - c + z * math.sqrt(c)) ** 3
+
+
+def at_noise_floor(ev: Evaluation, z: float | None) -> bool:
+    """True when ``ev``'s held-out χ² is at most :func:`noise_floor_chi2` (``z`` not None)."""
+    return z is not None and ev.n_heldout > 0 and \
+        ev.chi2_heldout <= noise_floor_chi2(ev.n_heldout, z)
 
 
 @dataclasses.dataclass
@@ -113,6 +159,10 @@ class Round:
         refits: name -> :class:`CandidateRefit`, in refit order.
         added: the candidate added this round (``None``: none accepted).
         alternatives: other accepted candidates within ``bic_threshold`` of ``added``.
+        at_noise_floor: the model's held-out residuals were consistent with noise
+            alone (:func:`at_noise_floor`): nothing was refitted.
+        refitted_rest: no refit of the significant candidates reached the noise
+            floor, so the others were refitted too (``SearchOptions.refit_rest``).
     """
 
     number: int
@@ -122,6 +172,8 @@ class Round:
     refits: dict = dataclasses.field(default_factory=dict)
     added: str | None = None
     alternatives: list = dataclasses.field(default_factory=list)
+    at_noise_floor: bool = False
+    refitted_rest: bool = False
 
 
 @dataclasses.dataclass
@@ -172,11 +224,14 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
                              one_sided=options.one_sided)
         scores.sort(key=lambda s: -s["score_scaled"])
         sig = [s for s in scores if s["p_value"] < options.score_level]
-        rnd = Round(len(rounds) + 1, ev, scores, [s["effect"] for s in sig])
+        rnd = Round(len(rounds) + 1, ev, scores, [s["effect"] for s in sig],
+                    at_noise_floor=at_noise_floor(ev, options.noise_floor_z))
         rounds.append(rnd)
         say("scored", rnd)
+        if rnd.at_noise_floor:
+            break
         if options.refit == "significant":
-            if not sig:
+            if not sig and not options.refit_rest:
                 break
             by_name = {e.name: e for e in remaining}
             todo = [(by_name[s["effect"]], s) for s in sig[:options.refit_top]]
@@ -185,12 +240,23 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
             todo = [(e, rows.get(e.name)) for e in remaining]
         k_now = int(np.sum(free))
         bic_now = bic(ev.chi2_train, k_now, n_train, options.noise)
-        for r in refit(current, pset, free, todo):
-            e2 = evaluate(r.model, channels, masks)
-            d_bic = bic(e2.chi2_train, k_now + len(r.effect.parameters), n_train,
-                        options.noise) - bic_now
-            rnd.refits[r.effect.name] = CandidateRefit(r.effect, r.fit, r.model, e2, d_bic,
-                                                       e2.chi2_heldout - ev.chi2_heldout)
+
+        def refit_and_compare(todo):
+            for r in refit(current, pset, free, todo):
+                e2 = evaluate(r.model, channels, masks)
+                d_bic = bic(e2.chi2_train, k_now + len(r.effect.parameters), n_train,
+                            options.noise) - bic_now
+                rnd.refits[r.effect.name] = CandidateRefit(r.effect, r.fit, r.model, e2, d_bic,
+                                                           e2.chi2_heldout - ev.chi2_heldout)
+
+        refit_and_compare(todo)
+        if options.refit_rest and not any(at_noise_floor(c.evaluation, options.noise_floor_z)
+                                          for c in rnd.refits.values()):
+            rows = {s["effect"]: s for s in scores}
+            rest = [(e, rows.get(e.name)) for e in remaining if e.name not in rnd.refits]
+            if rest:
+                rnd.refitted_rest = True
+                refit_and_compare(rest)
         ok = sorted((c for c in rnd.refits.values()
                      if c.delta_bic < -options.bic_threshold and c.delta_chi2_heldout < 0),
                     key=lambda c: c.delta_bic)

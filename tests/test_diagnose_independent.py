@@ -1,0 +1,173 @@
+"""Diagnosis of records hydrajax did not generate: the simulator of ``independent_rig``
+(plain scipy, its own excitations, the command linear between samples), through
+the CSV a user would hand to ``hydrajax diagnose``.
+
+Between the samples the recorded command is unknown; hydrajax interpolates it by
+a cubic spline, the simulator linearly, which moves x_p by up to 1.5 σ on the
+multisine record — a real mismatch that the score tests find significant
+(spool lag, cross-port leakage) on every clean record. The decision must still
+say "none" there, because the baseline's held-out residuals are at the noise
+floor (``docs/diagnosis.md``, the decision rule).
+
+Default suite: the multisine record (0.8 s at 250 Hz) clean in three seeds and
+with two hidden effects, the 5 ms spool lag on the resonance record with every
+candidate (the score test ranks it fifth; found because the rest are refitted
+when the significant ones leave the gap above the noise floor) and glitches
+with ``robust``; ``-m expensive``: ten seeds of every case, and the issue's
+4 s at 1 kHz records."""
+
+import numpy as np
+import pytest
+
+import independent_rig as ir
+from hidden_effects import RIG_TOML
+from hydrajax.workflows.diagnosis import diagnose_record_file
+
+MULTISINE = ("multisine", 0.8, 250.0)
+RESONANCE = ("resonance", 0.5, 800.0)
+LONG = ("multisine", 4.0, 1000.0)
+SEEDS = (0, 1, 2)
+TEN_SEEDS = tuple(range(10))
+#: (hidden effect, excitation, candidates): the library's six effects, each on the
+#: excitation that shows it (the resonance lines for a compressibility or lag effect)
+CASES = [
+    ("coulomb_friction", MULTISINE, ["coulomb_friction", "valve_lap", "cylinder_leakage"]),
+    ("valve_lap", MULTISINE, ["valve_lap", "valve_leakage", "coulomb_friction"]),
+    ("valve_leakage", MULTISINE, ["valve_leakage", "valve_lap", "coulomb_friction"]),
+    ("cylinder_leakage", RESONANCE, ["cylinder_leakage", "spool_dynamics", "entrained_air"]),
+    ("spool_dynamics", RESONANCE, ["spool_dynamics", "cylinder_leakage", "entrained_air"]),
+    ("entrained_air", RESONANCE, ["entrained_air", "spool_dynamics", "cylinder_leakage"]),
+]
+ALL = None  # every candidate of the library
+
+
+def diagnose_independent(tmp_path, hidden, excitation, candidates, seeds, *, edit=None,
+                         robust=False):
+    """One report per noise seed of the independent record (one simulation);
+    ``edit(record)`` may change a record before it is written."""
+    kind, duration, rate = excitation
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG_TOML)
+    out = []
+    for seed, rec in zip(seeds, ir.records(kind, hidden, seeds, duration=duration, rate=rate)):
+        if edit is not None:
+            edit(rec)
+        csv = ir.write_csv(tmp_path / f"{kind}_{seed}.csv", rec)
+        out.append(diagnose_record_file(csv, rig, effects=candidates, robust=robust))
+    return out
+
+
+def named(rep, name, floor=None):
+    """The report names ``name`` alone and ends within ``floor`` × the noise floor
+    (``None``: within a quarter of the baseline's gap).
+
+    The issue's 1.2 is asked of records sampled at 1 kHz or more: at 250 Hz the
+    command's shape between samples (linear here, a spline in hydrajax) is
+    itself a misfit — friction, seed 0: gap after 1.33 on the linear-command
+    record, 0.93 on the same record simulated with the spline command."""
+    if rep["effect"] != name or rep["effects"] != [name]:
+        return False
+    return rep["gap_after"] <= (0.25 * rep["gap_before"] if floor is None else floor)
+
+
+def test_clean_records_answer_none(tmp_path):
+    for rep in diagnose_independent(tmp_path, {}, MULTISINE, ALL, SEEDS):
+        assert rep["effect"] == "none", (rep["effect"], rep["gap_before"])
+        assert rep["effects"] == []
+        # the noise floor decided it: the baseline's held-out gap is below the bound
+        assert rep["gap_before"] <= rep["noise_floor_gap"] < 1.2
+        assert rep["at_noise_floor"][0]
+
+
+@pytest.mark.parametrize("name", ["coulomb_friction", "valve_lap"])
+def test_hidden_effect_is_named(tmp_path, name):
+    _, excitation, candidates = next(c for c in CASES if c[0] == name)
+    (rep,) = diagnose_independent(tmp_path, {name: ir.NOMINAL[name]}, excitation, candidates,
+                                  SEEDS[:1])
+    assert named(rep, name), (rep["effect"], rep["effects"], rep["gap_after"])
+    for k, v in ir.NOMINAL[name].items():
+        est = rep["parameters"][f"{name}.{k}"]
+        assert abs(est["value"] - v) < 5 * est["standard_error"] + 0.1 * abs(v)
+
+
+def test_strong_spool_lag_scored_low_is_still_found(tmp_path):
+    (rep,) = diagnose_independent(tmp_path, {"spool_dynamics": ir.NOMINAL["spool_dynamics"]},
+                                  RESONANCE, ALL, SEEDS[:1])
+    first = {r["effect"]: r for r in rep["ranking"][0]}
+    # the local score test does not rank it among the two refitted first ...
+    ahead = sorted(first.values(), key=lambda r: -r["score_scaled"])[:2]
+    assert "spool_dynamics" not in [r["effect"] for r in ahead]
+    # ... the rest were refitted because those left the gap above the floor
+    assert all(r["gap_heldout"] > rep["noise_floor_gap"] for r in ahead)
+    assert first["spool_dynamics"]["refitted"]
+    assert named(rep, "spool_dynamics")
+    est = rep["parameters"]["spool_dynamics.tau"]
+    assert abs(est["value"] - 5e-3) < 5 * est["standard_error"] + 5e-4
+
+
+GLITCHES = {"P1": ((30, 3e6), (77, 3e6), (101, 3e6)), "xp": ((55, 2e-3),)}  # 150 σ, 2000 σ
+
+
+def _glitch(rec):
+    for column, rows in GLITCHES.items():
+        for row, jump in rows:
+            rec[column][row] += jump
+
+
+def test_robust_down_weights_glitches_and_names_the_effect(tmp_path):
+    # a 30 µm overlap and four glitches inside the physical range (a pressure
+    # spike of 3 MPa, a position jump of 2 mm): least squares is pulled off by
+    # them (no effect found, the gap left far above the floor); Huber weights
+    # from the model that explains the record list exactly the glitched rows
+    # among those beyond 3 robust sd and name the overlap
+    hidden = {"valve_lap": ir.NOMINAL["valve_lap"]}
+    candidates = ["valve_lap", "valve_leakage", "coulomb_friction"]
+    (plain,) = diagnose_independent(tmp_path, hidden, MULTISINE, candidates, SEEDS[:1],
+                                    edit=_glitch)
+    assert plain["effect"] != "valve_lap" or plain["gap_after"] > 1.2
+    assert plain["robust"] is None
+    (rep,) = diagnose_independent(tmp_path, hidden, MULTISINE, candidates, SEEDS[:1],
+                                  edit=_glitch, robust=True)
+    assert named(rep, "valve_lap")
+    rob = rep["robust"]
+    assert rob["threshold"] == 3.0
+    for column, name in (("P1", "P_1"), ("xp", "x_p")):
+        assert {r for r, _ in GLITCHES[column]} <= set(rob["rows"][name])
+    # besides the glitches, at most a few ordinary samples beyond 3 robust sd
+    # (0.27 % of 200 per channel under Gaussian noise; the rest is model error)
+    assert rob["count"] - 4 <= 4
+    assert 0.8 < rob["scale"]["P_1"] < 1.5  # the stated 20 kPa is the pressure noise
+    # the down-weighting is the Huber weight written as a larger noise level
+    ch = rep["channel"]
+    sigma = np.asarray(ch.sigma)
+    # (w = c s/|z| on z², σ' = σ/√w: a 2000 σ jump at s ≈ 4 keeps w < 1/25)
+    assert sigma[55, 0] > 5 * 1e-6 and sigma[30, 1] > 3 * 2e4
+    assert sigma[10, 0] == 1e-6 and sigma[10, 1] == 2e4
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("excitation", [MULTISINE, RESONANCE, LONG], ids=["multisine",
+                                                                       "resonance", "long"])
+def test_clean_records_answer_none_in_nine_of_ten_seeds(tmp_path, excitation):
+    reports = diagnose_independent(tmp_path, {}, excitation, ALL, TEN_SEEDS)
+    assert sum(r["effect"] == "none" for r in reports) >= 9
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("name, excitation, candidates", CASES, ids=[c[0] for c in CASES])
+def test_named_in_nine_of_ten_seeds(tmp_path, name, excitation, candidates):
+    reports = diagnose_independent(tmp_path, {name: ir.NOMINAL[name]}, excitation, candidates,
+                                   TEN_SEEDS)
+    assert sum(named(r, name) for r in reports) >= 9
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("name", ["coulomb_friction", "valve_lap", "valve_leakage"])
+def test_named_within_the_issue_bound_on_long_records(tmp_path, name):
+    # the issue's criterion on 4 s at 1 kHz (the motion effects; the others need
+    # the resonance lines, which a 1 kHz record samples too coarsely for a linear
+    # command: 12 samples per period at 86 Hz)
+    _, _, candidates = next(c for c in CASES if c[0] == name)
+    reports = diagnose_independent(tmp_path, {name: ir.NOMINAL[name]}, LONG, candidates,
+                                   TEN_SEEDS)
+    assert sum(named(r, name, floor=1.2) for r in reports) >= 9
