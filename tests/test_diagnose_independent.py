@@ -3,25 +3,30 @@
 the CSV a user would hand to ``hydrajax diagnose``.
 
 Between the samples the recorded command is unknown; hydrajax interpolates it by
-a cubic spline, the simulator linearly, which moves x_p by up to 1.5 σ on the
+a cubic spline unless the rig file says otherwise, the simulator linearly, which moves x_p by up to 1.5 σ on the
 multisine record — a real mismatch that the score tests find significant
 (spool lag, cross-port leakage) on every clean record. The decision must still
 say "none" there, because the baseline's held-out residuals are at the noise
 floor (``docs/diagnosis.md``, the decision rule).
 
 Default suite: the multisine record (0.8 s at 250 Hz) clean in three seeds and
-with two hidden effects, the 5 ms spool lag on the resonance record with every
-candidate (the score test ranks it fifth; found because the rest are refitted
-when the significant ones leave the gap above the noise floor) and glitches
-with ``robust``; ``-m expensive``: ten seeds of every case, and the issue's
-4 s at 1 kHz records."""
+with two hidden effects; the rig option ``command_between_samples = "linear"``
+against the simulator's trajectories; the 5 ms spool lag on the resonance
+record with every candidate (the score test ranks it fifth; found because the
+rest are refitted when the significant ones leave the gap above the noise
+floor); glitches with ``robust``. ``-m expensive``: the diagnosis with the
+linear option, ten seeds of every case, and the issue's 4 s at 1 kHz records."""
 
 import numpy as np
 import pytest
 
 import independent_rig as ir
-from hidden_effects import RIG_TOML
-from hydrajax.workflows.diagnosis import diagnose_record_file
+import jax.numpy as jnp
+
+from hidden_effects import RIG, RIG_TOML
+from hydrajax.kernel.simulate import simulate
+from hydrajax.workflows.diagnosis import TimeSeries, diagnose_record_file
+from hydrajax.workflows.diagnosis.generator import TRUTH_SETTINGS, truth_plant
 
 MULTISINE = ("multisine", 0.8, 250.0)
 RESONANCE = ("resonance", 0.5, 800.0)
@@ -42,12 +47,13 @@ ALL = None  # every candidate of the library
 
 
 def diagnose_independent(tmp_path, hidden, excitation, candidates, seeds, *, edit=None,
-                         robust=False):
+                         robust=False, rig_options=""):
     """One report per noise seed of the independent record (one simulation);
-    ``edit(record)`` may change a record before it is written."""
+    ``edit(record)`` may change a record before it is written; ``rig_options``
+    is appended to the rig file."""
     kind, duration, rate = excitation
     rig = tmp_path / "rig.toml"
-    rig.write_text(RIG_TOML)
+    rig.write_text(RIG_TOML + rig_options)
     out = []
     for seed, rec in zip(seeds, ir.records(kind, hidden, seeds, duration=duration, rate=rate)):
         if edit is not None:
@@ -88,6 +94,39 @@ def test_hidden_effect_is_named(tmp_path, name):
     for k, v in ir.NOMINAL[name].items():
         est = rep["parameters"][f"{name}.{k}"]
         assert abs(est["value"] - v) < 5 * est["standard_error"] + 0.1 * abs(v)
+
+
+@pytest.mark.parametrize("hidden", [{}, {"coulomb_friction": {"mu": 200.0}},
+                                    {"spool_dynamics": {"tau": 5e-3}}],
+                         ids=["clean", "friction", "spool_lag"])
+def test_linear_command_option_matches_the_independent_simulator(hidden):
+    # hydrajax's plant driven by the command linear between samples against the
+    # independent simulator's record (noise-free): the same trajectory
+    t, u, xp, p1, p2 = ir.simulate("multisine", hidden, duration=0.8, rate=250.0)
+    data = TimeSeries(t, u, xp, p1, p2)
+    res = simulate(truth_plant(RIG, data.command("linear"), hidden), jnp.asarray(t),
+                   TRUTH_SETTINGS)
+    y = np.asarray(res.states)
+    assert np.max(np.abs(y[:, 0] - xp)) < 1e-3 * ir.NOISE["x_p"]
+    assert np.max(np.abs(y[:, 2] - p1)) < 1e-3 * ir.NOISE["P_1"]
+    # while the spline through the same samples is a misfit of the order of the noise
+    spline = simulate(truth_plant(RIG, data.command("spline"), hidden), jnp.asarray(t),
+                      TRUTH_SETTINGS)
+    assert np.max(np.abs(np.asarray(spline.states)[:, 0] - xp)) > 0.5 * ir.NOISE["x_p"]
+
+
+@pytest.mark.expensive
+def test_linear_command_option_removes_the_interpolation_misfit(tmp_path):
+    # friction, seed 0: with the default spline the gap ends at 1.33 (the
+    # command's shape between samples); told that the command is linear
+    # between samples, the model ends within the issue's 1.2 of the floor
+    (rep,) = diagnose_independent(tmp_path, {"coulomb_friction": ir.NOMINAL["coulomb_friction"]},
+                                  MULTISINE, ["coulomb_friction", "valve_lap", "cylinder_leakage"],
+                                  SEEDS[:1], rig_options='[options]\ncommand_between_samples = '
+                                                         '"linear"\n')
+    assert named(rep, "coulomb_friction", floor=1.2), (rep["effects"], rep["gap_after"])
+    est = rep["parameters"]["coulomb_friction.mu"]
+    assert abs(est["value"] - 200.0) < 5 * est["standard_error"] + 10.0
 
 
 def test_strong_spool_lag_scored_low_is_still_found(tmp_path):

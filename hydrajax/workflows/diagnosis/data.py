@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import AfterValidator, StrictStr, ValidationInfo, field_validator, model_validator
@@ -287,10 +287,12 @@ class FitTable(Strict):
 
 
 class OptionsTable(Strict):
-    """``[options]``: v_s of the smoothed Coulomb law and the start of the leakage gain k."""
+    """``[options]``: v_s of the smoothed Coulomb law, the start of the leakage gain k,
+    and what the recorded command does between samples (``"spline"`` or ``"linear"``)."""
 
     friction_velocity: Quantity("m/s", gt=0) = FRICTION_VELOCITY
     leakage_gain: Quantity("1", ge=0) = LEAKAGE_GAIN
+    command_between_samples: Literal["spline", "linear"] = "spline"
 
 
 class LoggedChannelEntry(Strict):

@@ -17,7 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..._checks import ParameterError
+from ...components.inputs.base import AbstractSignal
 from ...components.inputs.cubic_spline import CubicSplineSignal
+from ...components.inputs.piecewise_linear import PiecewiseLinearSignal
 from ...kernel.fixed_step import simulate_fixed_step
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
@@ -26,6 +28,9 @@ from ..fitting import Channel, FitParameter
 CHANNELS = ("x_p", "P_1", "P_2")
 #: The :class:`TimeSeries` columns of those channels, in the same order.
 MEASURED_COLUMNS = ("xp", "P1", "P2")
+#: What the model takes the recorded command to do between samples
+#: (:meth:`TimeSeries.command`; the rig file's ``[options] command_between_samples``).
+COMMAND_BETWEEN_SAMPLES = ("spline", "linear")
 CHANNEL_UNITS = ("m", "Pa", "Pa")
 #: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa.
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
@@ -76,9 +81,17 @@ class TimeSeries:
         """(n, 3): x_p, P_1, P_2."""
         return np.stack([self.xp, self.P1, self.P2], axis=1)
 
-    def command(self) -> CubicSplineSignal:
-        """The x_v(t) spline through the samples [m]."""
-        return CubicSplineSignal.through(self.t - self.t[0], self.xv)
+    def command(self, between: str = "spline") -> AbstractSignal:
+        """x_v(t) [m] through the samples: between them a natural cubic spline
+        (``between="spline"``) or linear (``"linear"``, a first-order hold;
+        :data:`COMMAND_BETWEEN_SAMPLES`)."""
+        t = self.t - self.t[0]
+        if between == "spline":
+            return CubicSplineSignal.through(t, self.xv)
+        if between == "linear":
+            return PiecewiseLinearSignal(jnp.asarray(t), jnp.asarray(self.xv))
+        raise ParameterError(f"TimeSeries.command(between={between!r}): expected one of "
+                             f"{COMMAND_BETWEEN_SAMPLES}")
 
 
 #: The adaptive reference of :func:`integration_error` (tighter than any fit needs).

@@ -43,6 +43,9 @@ class Rig:
         fit: rig-file names of the parameters the baseline calibration moves.
         friction_velocity: v_s of the smoothed Coulomb law tanh(v/v_s) [m/s].
         leakage_gain: k of the Chapter 4 leakage candidate [-].
+        command_between_samples: what the recorded spool command does between
+            samples: ``"spline"`` (a natural cubic spline through them) or
+            ``"linear"`` (a controller ramping from one sample to the next).
     """
 
     PS: float
@@ -61,6 +64,7 @@ class Rig:
     fit: tuple = DEFAULT_FIT
     friction_velocity: float = FRICTION_VELOCITY
     leakage_gain: float = LEAKAGE_GAIN
+    command_between_samples: str = "spline"
 
     def __post_init__(self):
         for name in ("PS", "alpha", "L", "A1", "A2", "V10", "V20", "stroke", "beta", "m",
@@ -72,6 +76,9 @@ class Rig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v >= 0):
                 raise ParameterError(f"Rig({name}={v!r}): {name} must be a number >= 0 (SI units)")
+        if self.command_between_samples not in ("spline", "linear"):
+            raise ParameterError(f"Rig(command_between_samples={self.command_between_samples!r}): "
+                                 "expected 'spline' or 'linear'")
         if not self.PR < self.PS:
             raise ParameterError(f"Rig(PR={self.PR}): PR must be < PS = {self.PS} Pa")
         fit = tuple(self.fit)

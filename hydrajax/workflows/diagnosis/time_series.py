@@ -78,10 +78,12 @@ INITIAL_ROWS = 8
 
 
 def plant_for(rig, data):
-    """The rig's baseline plant driven by the data's x_v spline, starting at rest at the
+    """The rig's baseline plant driven by the data's x_v (a spline through the samples,
+    or linear between them: ``rig.command_between_samples``), starting at rest at the
     mean of the first :data:`INITIAL_ROWS` rows' x_p, P_1, P_2 (what ``predict`` uses)."""
     n = min(INITIAL_ROWS, data.t.size)
-    return rig.plant(data.command(), initial_position=float(np.mean(data.xp[:n])),
+    return rig.plant(data.command(rig.command_between_samples),
+                     initial_position=float(np.mean(data.xp[:n])),
                      initial_pressures=(float(np.mean(data.P1[:n])),
                                         float(np.mean(data.P2[:n]))))
 
