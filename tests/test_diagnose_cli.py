@@ -108,12 +108,16 @@ def test_rig_quantities_with_units(tmp_path):
             .replace("b = 2000.0", 'b = "2 kN s/m"'))
     rig = read_rig(_write(tmp_path / "rig.toml", text))
     for f in dataclasses.fields(RIG):
-        if f.name != "fit":
+        if f.name not in ("fit", "command_between_samples"):
             assert getattr(rig, f.name) == pytest.approx(getattr(RIG, f.name), rel=1e-12), f.name
     assert rig.fit == RIG.fit
+    assert rig.command_between_samples == RIG.command_between_samples == "spline"
     assert read_rig(_write(tmp_path / "o.toml", NOMINAL_RIG_TOML + """[options]
 friction_velocity = "5 mm/s"
 """)).friction_velocity == pytest.approx(5e-3, rel=1e-12)
+    assert read_rig(_write(tmp_path / "l.toml", NOMINAL_RIG_TOML + """[options]
+command_between_samples = "linear"
+""")).command_between_samples == "linear"
 
 
 @pytest.mark.parametrize("old, new, match", [
@@ -123,6 +127,8 @@ friction_velocity = "5 mm/s"
                                                r"A1, A2, V10, V20, beta, stroke"),
     ('[load]', '[loads]', r"loads: unknown key"),
     ('m = 20.0', 'm = -20.0', r"load\.m: expected > 0 kg \(got -20.0\)"),
+    ('k = 0.0', 'k = 0.0\n[options]\ncommand_between_samples = "cubic"',
+     r"options\.command_between_samples: Input should be 'spline' or 'linear' \(got 'cubic'\)"),
 ])
 def test_bad_rig_quantity_or_key_names_file_and_key(tmp_path, old, new, match):
     f = _write(tmp_path / "rig.toml", NOMINAL_RIG_TOML.replace(old, new))
