@@ -35,8 +35,8 @@ from .figures.diagnosis import bench_figures, time_series_figures
 REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after",
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
-               "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps", "segments", "integration_error",
-               "warnings", "dropped_rows", "clipped", "robust")
+               "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps",
+               "segments", "integration_error", "warnings", "dropped_rows", "clipped", "robust")
 
 
 def register(subparsers) -> None:

@@ -20,7 +20,14 @@ from ...io.errors import DataError
 from ...io.logger_files import FORMATS, LoggedChannel, is_logger_file, read_logged
 from ...io.schema import Quantity, Strict, load
 from ...units import factor
-from .rig import DEFAULT_FIT, FRICTION_VELOCITY, LEAKAGE_GAIN, RIG_PARAMETERS, Rig
+from .rig import (
+    COMMAND_BETWEEN_SAMPLES,
+    DEFAULT_FIT,
+    FRICTION_VELOCITY,
+    LEAKAGE_GAIN,
+    RIG_PARAMETERS,
+    Rig,
+)
 from .records import MEASURED_COLUMNS, TimeSeries
 
 REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
@@ -292,7 +299,7 @@ class OptionsTable(Strict):
 
     friction_velocity: Quantity("m/s", gt=0) = FRICTION_VELOCITY
     leakage_gain: Quantity("1", ge=0) = LEAKAGE_GAIN
-    command_between_samples: Literal["spline", "linear"] = "spline"
+    command_between_samples: Literal[COMMAND_BETWEEN_SAMPLES] = "spline"  # type: ignore[valid-type]
 
 
 class LoggedChannelEntry(Strict):

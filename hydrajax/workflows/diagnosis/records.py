@@ -24,13 +24,11 @@ from ...kernel.fixed_step import simulate_fixed_step
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ..fitting import Channel, FitParameter
+from .rig import COMMAND_BETWEEN_SAMPLES
 
 CHANNELS = ("x_p", "P_1", "P_2")
 #: The :class:`TimeSeries` columns of those channels, in the same order.
 MEASURED_COLUMNS = ("xp", "P1", "P2")
-#: What the model takes the recorded command to do between samples
-#: (:meth:`TimeSeries.command`; the rig file's ``[options] command_between_samples``).
-COMMAND_BETWEEN_SAMPLES = ("spline", "linear")
 CHANNEL_UNITS = ("m", "Pa", "Pa")
 #: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa.
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
@@ -84,7 +82,7 @@ class TimeSeries:
     def command(self, between: str = "spline") -> AbstractSignal:
         """x_v(t) [m] through the samples: between them a natural cubic spline
         (``between="spline"``) or linear (``"linear"``, a first-order hold;
-        :data:`COMMAND_BETWEEN_SAMPLES`)."""
+        :data:`~.rig.COMMAND_BETWEEN_SAMPLES`)."""
         t = self.t - self.t[0]
         if between == "spline":
             return CubicSplineSignal.through(t, self.xv)

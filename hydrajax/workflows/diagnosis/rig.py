@@ -23,6 +23,10 @@ RIG_PARAMETERS = {
 
 DEFAULT_FIT = ("valve.alpha", "cylinder.beta", "load.b")
 #: Default v_s of the smoothed Coulomb law [m/s].
+#: What the model takes a record's spool command to do between samples
+#: (:meth:`~.records.TimeSeries.command`; the rig file's
+#: ``[options] command_between_samples``).
+COMMAND_BETWEEN_SAMPLES = ("spline", "linear")
 FRICTION_VELOCITY = 2e-3
 #: Default start of the Chapter 4 leakage gain k [-].
 LEAKAGE_GAIN = 0.3
@@ -76,9 +80,9 @@ class Rig:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v >= 0):
                 raise ParameterError(f"Rig({name}={v!r}): {name} must be a number >= 0 (SI units)")
-        if self.command_between_samples not in ("spline", "linear"):
+        if self.command_between_samples not in COMMAND_BETWEEN_SAMPLES:
             raise ParameterError(f"Rig(command_between_samples={self.command_between_samples!r}): "
-                                 "expected 'spline' or 'linear'")
+                                 f"expected one of {COMMAND_BETWEEN_SAMPLES}")
         if not self.PR < self.PS:
             raise ParameterError(f"Rig(PR={self.PR}): PR must be < PS = {self.PS} Pa")
         fit = tuple(self.fit)

@@ -24,6 +24,14 @@ class Evaluation:
     channel_gap_heldout: dict
 
 
+def column_names(channel, ndim: int) -> list[str] | None:
+    """The column names of a two-dimensional channel whose name lists them separated by
+    commas (``"x_p,P_1,P_2"``, with a ``unit``); ``None`` for a channel reported whole."""
+    if ndim == 2 and getattr(channel, "unit", "") and "," in channel.name:
+        return channel.name.split(",")
+    return None
+
+
 def evaluate(model, channels, masks) -> Evaluation:
     """Noise-normalised misfit: gap = √(mean((prediction − observed)/σ)²) per segment.
 
@@ -45,8 +53,8 @@ def evaluate(model, channels, masks) -> Evaluation:
         chi_h += float(np.sum(z[held] ** 2))
         n_t += int(np.sum(train))
         n_h += int(np.sum(held))
-        if z.ndim == 2 and getattr(c, "unit", "") and "," in c.name:
-            names = c.name.split(",")
+        names = column_names(c, z.ndim)
+        if names is not None:
             for k, nm in enumerate(names):
                 hk = held[:, k]
                 per[nm] = float(np.sqrt(np.mean(z[hk, k] ** 2))) if np.any(hk) else float("nan")

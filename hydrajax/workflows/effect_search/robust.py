@@ -26,6 +26,8 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from .evaluation import column_names
+
 #: median |z| of a standard normal is 0.6745: s = MAD/0.6745 = 1.4826 MAD.
 MAD_TO_SIGMA = 1.482602218505602
 
@@ -56,12 +58,6 @@ class RobustWeights:
                 "count": self.count, "rows": {k: list(v) for k, v in self.rows.items()}}
 
 
-def _columns(channel, z):
-    if z.ndim == 2 and "," in channel.name:
-        return channel.name.split(",")
-    return [channel.name]
-
-
 def huber_channels(model, channels, masks, threshold: float):
     """Channels whose outlying elements carry the Huber weight as a larger σ (module doc).
 
@@ -87,11 +83,10 @@ def huber_channels(model, channels, masks, threshold: float):
         used = np.broadcast_to(np.asarray(held, bool), z.shape) | \
             (np.broadcast_to(np.asarray(c.weight), z.shape) > 0)
         z = np.where(np.isfinite(z), z, np.inf)
-        w = np.ones(z.shape)
-        names = _columns(c, z)
-        z2 = z if z.ndim == 2 and len(names) > 1 else z.reshape(-1, 1)
-        u2 = used if z.ndim == 2 and len(names) > 1 else used.reshape(-1, 1)
-        w2 = w.reshape(z2.shape)
+        names = column_names(c, z.ndim) or [c.name]
+        # one column per name (a channel reported whole is one flat column)
+        z2, u2 = z.reshape(-1, len(names)), used.reshape(-1, len(names))
+        w2 = np.ones(z2.shape)
         for j, nm in enumerate(names):
             zj = np.abs(z2[u2[:, j], j])
             s = MAD_TO_SIGMA * float(np.median(zj[np.isfinite(zj)])) if zj.size else 1.0
