@@ -42,7 +42,9 @@ def _write(p, s):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(header="t,xv,xp,P1"), r"missing column\(s\) \['P2'\]"),
+    # any non-empty subset of xp, P1, P2 makes a record (tests/test_diagnose_channels.py)
+    (dict(header="t,xv,x_p,P_1,P_2"), r"has none of the measured channels \['xp', 'P1', 'P2'\]"),
+    (dict(header="t,xv,i,P1,P2"), r"has both of the command columns \['xv', 'i'\]"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 0.01, np.arange(61, 100) * 1e-3]), "non-monotone"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 59 * 1e-3, np.arange(61, 100) * 1e-3]), "duplicated"),
     (dict(bad=(5, 3, "nan")), r"line 7, column 'P1'.*not a finite"),
@@ -108,9 +110,12 @@ def test_rig_quantities_with_units(tmp_path):
             .replace("b = 2000.0", 'b = "2 kN s/m"'))
     rig = read_rig(_write(tmp_path / "rig.toml", text))
     for f in dataclasses.fields(RIG):
-        if f.name not in ("fit", "command_between_samples"):
+        if f.name not in ("fit", "command_between_samples", "rated_current"):
             assert getattr(rig, f.name) == pytest.approx(getattr(RIG, f.name), rel=1e-12), f.name
     assert rig.fit == RIG.fit
+    assert rig.rated_current is None
+    with_current = text.replace('L = "1 mm"', 'L = "1 mm"\nrated_current = "10 mA"')
+    assert read_rig(_write(tmp_path / "i.toml", with_current)).rated_current == pytest.approx(0.01)
     assert rig.command_between_samples == RIG.command_between_samples == "spline"
     assert read_rig(_write(tmp_path / "o.toml", NOMINAL_RIG_TOML + """[options]
 friction_velocity = "5 mm/s"
@@ -138,10 +143,10 @@ def test_bad_rig_quantity_or_key_names_file_and_key(tmp_path, old, new, match):
 
 
 def test_cli_exit_code_and_message(tmp_path, capsys):
-    f = _csv(tmp_path / "bad.csv", header="t,xv,xp,P1")
+    f = _csv(tmp_path / "bad.csv", header="t,xv,x_p,P_1,P_2")
     rig = _write(tmp_path / "rig.toml", RIG_TOML)
     assert main(["diagnose", str(f), "--rig", str(rig), "--out", str(tmp_path / "o")]) == 2
-    assert "missing column" in capsys.readouterr().err
+    assert "none of the measured channels" in capsys.readouterr().err
     assert main(["diagnose", str(f), "--out", str(tmp_path / "o")]) == 2
     assert "needs --rig" in capsys.readouterr().err
     assert main(["diagnose", str(tmp_path), "--out", str(tmp_path / "o")]) == 2

@@ -18,6 +18,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..io.errors import DataError
 from ..io.json_files import write_json
 from ..io.schema import ConfigError
@@ -36,14 +38,16 @@ REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_afte
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
                "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps",
-               "segments", "integration_error", "warnings", "dropped_rows", "clipped", "robust")
+               "segments", "integration_error", "warnings", "dropped_rows", "clipped", "robust",
+               "identifiability", "measured", "command")
 
 
 def register(subparsers) -> None:
     doc = __doc__.split("\n\n")
     p = subparsers.add_parser("diagnose", help="find the effect the model is missing",
                               description=doc[1])
-    p.add_argument("data", type=Path, help="time-series CSV (t, xv, xp, P1, P2) or bench folder")
+    p.add_argument("data", type=Path,
+                   help="time-series record (t; xv or i; some of xp, P1, P2) or bench folder")
     p.add_argument("--rig", type=Path, default=None, help="rig TOML (required for a CSV)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--effects", default=None, metavar="NAMES",
@@ -106,7 +110,8 @@ def _run_series(args, names):
     write_json(out / "diagnosis.json", _report(rep) | {"data": str(args.data),
                                                       "rig": str(args.rig),
                                                       "gap_unit": SERIES_GAP_UNIT})
-    write_rig_model(out / "model.toml", rep["rig"], rep["models"]["final"], rep["effects"])
+    write_rig_model(out / "model.toml", rep["rig"], rep["models"]["final"], rep["effects"],
+                    rep["record"].command_column)
     if not args.no_figures:
         time_series_figures(out / "figures", rep["record"], rep)
     _print(rep)
@@ -154,3 +159,9 @@ def _print(rep):
         print("  " + w["statement"])
     for w in rep.get("warnings", []):
         print(f"warning: {w}")
+    ident = rep.get("identifiability") or {}
+    if ident:
+        print(f"calibration from {', '.join(rep['measured'])} (command {rep['command']}): "
+              + "; ".join(f"{n} {v['verdict']} (±{100 * v['relative_standard_error']:.2g} %)"
+                          if np.isfinite(v["relative_standard_error"]) else
+                          f"{n} {v['verdict']}" for n, v in ident.items()))

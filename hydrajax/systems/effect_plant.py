@@ -73,7 +73,10 @@ class EffectPlant(AbstractSystem):
         cylinder: areas, volumes, stroke, β, R_ip, μ, v_s, viscous friction.
         load: mass, damping b, stiffness k.
         supply: P_S, P_R [Pa].
-        command: commanded spool position x_cmd(t) [m].
+        command: the command signal u(t): the commanded spool position [m], or the
+            valve current [A] (then ``command_gain`` is in m/A).
+        command_gain: K [m per unit of u], x_cmd = K u(t); 1 for a spool-position
+            command.
         air_content: X [-] (>= 0), entrained air; 1/β_eff = 1/β + X/P.
         air_pressure_floor: P_floor [Pa] (> 0), pressure below which the air term
             is frozen (keeps β_eff finite near P = 0).
@@ -98,6 +101,7 @@ class EffectPlant(AbstractSystem):
     load: MassSpringDamper
     supply: Supply
     command: AbstractSignal
+    command_gain: ArrayLike = 1.0
     air_content: ArrayLike = 0.0
     air_pressure_floor: ArrayLike = 1e5
     spool_time_constant: ArrayLike = 0.0
@@ -121,6 +125,7 @@ class EffectPlant(AbstractSystem):
         n = "EffectPlant"
         positive(n, "flow_coefficient", self.flow_coefficient, self.units["flow_coefficient"])
         positive(n, "spool_stroke", self.spool_stroke, "m")
+        positive(n, "command_gain", self.command_gain, "m per unit of the command")
         check(n, "lap", self.lap, "m", lambda a: np.abs(a) < np.asarray(self.spool_stroke),
               f"of magnitude < spool_stroke = {self.spool_stroke} m")
         nonnegative(n, "null_opening", self.null_opening, "m")
@@ -161,17 +166,23 @@ class EffectPlant(AbstractSystem):
         return self
 
     def effective_spool(self, t, y):
-        if self.spool_lag:
-            return y[4] if self.spool_motion is None else self.spool_motion(t)
-        xc, dxc = jax.jvp(self.command, (jnp.asarray(t, float),), (jnp.ones_like(t, float),))
+        if self.spool_lag:  # the lag is linear: the lagged x_cmd is K times the lagged u
+            return y[4] if self.spool_motion is None else self.command_gain * self.spool_motion(t)
+        xc, dxc = jax.jvp(self.commanded_spool, (jnp.asarray(t, float),),
+                          (jnp.ones_like(t, float),))
         return xc - self.spool_time_constant * dxc
+
+    def commanded_spool(self, t):
+        """x_cmd(t) = K u(t) [m]."""
+        return self.command_gain * self.command(t)
 
     # --- system ------------------------------------------------------------------
     def initial_state(self):
         p0 = jnp.broadcast_to(jnp.asarray(self.initial_pressures, float), (2,))
         return jnp.concatenate([jnp.stack([jnp.asarray(self.initial_position, float),
                                            jnp.asarray(self.initial_velocity, float)]), p0,
-                                jnp.reshape(jnp.asarray(self.command(0.0), float), (1,))])
+                                jnp.reshape(jnp.asarray(self.commanded_spool(0.0), float),
+                                            (1,))])
 
     def vector_field(self, t, y):
         x, v, p = y[0], y[1], y[2:4]
@@ -186,7 +197,7 @@ class EffectPlant(AbstractSystem):
         a = self.load.acceleration(x, v, cyl.net_force(p, v))
         if self._integrates_lag():
             tau = jnp.where(self.spool_time_constant > 0, self.spool_time_constant, 1.0)
-            dxs = (self.command(t) - y[4]) / tau
+            dxs = (self.commanded_spool(t) - y[4]) / tau
         else:
             dxs = jnp.zeros(())
         return jnp.concatenate([jnp.stack([v, a]), dp, jnp.reshape(dxs, (1,))])

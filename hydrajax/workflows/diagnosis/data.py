@@ -28,11 +28,19 @@ from .rig import (
     RIG_PARAMETERS,
     Rig,
 )
+from .records import COMMAND_COLUMNS as RECORD_COMMANDS
 from .records import MEASURED_COLUMNS, TimeSeries
 
-REQUIRED_COLUMNS = ("t", "xv", "xp", "P1", "P2")
+#: A record's columns: time, the command (exactly one of them) and the measured
+#: channels (at least one of them).
+TIME_COLUMN = "t"
+COMMAND_COLUMNS = tuple(RECORD_COMMANDS)
+COLUMNS = (TIME_COLUMN,) + COMMAND_COLUMNS + MEASURED_COLUMNS
 #: The SI unit of each column.
-COLUMN_UNITS = {"t": "s", "xv": "m", "xp": "m", "P1": "Pa", "P2": "Pa"}
+COLUMN_UNITS = {"t": "s", **RECORD_COMMANDS, "xp": "m", "P1": "Pa", "P2": "Pa"}
+#: What each column is, for messages.
+COLUMN_MEANINGS = {"t": "t [s]", "xv": "xv [m] (spool position)", "i": "i [A] (valve current)",
+                   "xp": "xp [m]", "P1": "P1 [Pa]", "P2": "P2 [Pa]"}
 #: A run of at least this many equal samples at a channel's extreme is a clipped
 #: transducer (noise never repeats a value that often, least of all at its extreme).
 CLIP_RUN = 3
@@ -55,7 +63,8 @@ PRESSURE_CEILING_FACTOR = 2.0
 
 def read_time_series(path, rig: Rig | None = None, *, channels=None,
                      drop_bad_rows: bool = False) -> TimeSeries:
-    """Read ``t, xv, xp, P1, P2`` (SI) from a CSV with a header row (extra columns are
+    """Read ``t``, the command ``xv`` [m] or ``i`` [A] and some of ``xp, P1, P2`` (SI;
+    :func:`record_columns`) from a CSV with a header row (extra columns are
     ignored), or from a ``.mat``, HDF5 or TDMS file through the rig file's
     ``channels`` table (:class:`ChannelsTable`; the time base from the file, see
     :mod:`hydrajax.io.logger_files`, and it must be uniform).
@@ -91,8 +100,29 @@ def read_time_series(path, rig: Rig | None = None, *, channels=None,
                         f"is {what} after {float(cols['t'][k])!r}; t must be strictly increasing")
     if rig is not None:
         _check_physical_range(path, cols, where, rig)
-    return TimeSeries(cols["t"], cols["xv"], cols["xp"], cols["P1"], cols["P2"],
-                      source=str(path), dropped_lines=tuple(dropped))
+    return TimeSeries(cols["t"], cols.get("xv"), cols.get("xp"), cols.get("P1"), cols.get("P2"),
+                      source=str(path), dropped_lines=tuple(dropped), i=cols.get("i"))
+
+
+def record_columns(present, where: str) -> list[str]:
+    """``present`` (columns of :data:`COLUMNS`, in that order) when they make a record:
+    ``t``, exactly one command column and at least one measured channel; else
+    :class:`DataError` naming ``where`` and what is expected."""
+    commands = " or ".join(map(repr, COMMAND_COLUMNS))
+    expected = (f"expected {TIME_COLUMN!r}, one command column ({commands}) "
+                f"and at least one of {list(MEASURED_COLUMNS)}: "
+                + ", ".join(COLUMN_MEANINGS[c] for c in COLUMNS))
+    if TIME_COLUMN not in present:
+        raise DataError(f"{where} has no time column {TIME_COLUMN!r}; {expected}")
+    commands = [c for c in COMMAND_COLUMNS if c in present]
+    if len(commands) != 1:
+        what = "both" if commands else "neither"
+        raise DataError(f"{where} has {what} of the command columns "
+                        f"{list(COMMAND_COLUMNS)}; {expected}")
+    if not any(c in present for c in MEASURED_COLUMNS):
+        raise DataError(f"{where} has none of the measured channels {list(MEASURED_COLUMNS)}; "
+                        f"{expected}")
+    return list(present)
 
 
 def with_clipping_masked(data: TimeSeries) -> TimeSeries:
@@ -102,7 +132,7 @@ def with_clipping_masked(data: TimeSeries) -> TimeSeries:
     (:func:`clipped_samples`). More than :data:`CLIP_SHARE_MAX` of a channel so
     (a saturated or dead transducer) raises :class:`DataError`."""
     clipped, n = {}, data.t.size
-    for c in MEASURED_COLUMNS:
+    for c in data.measured:
         values = getattr(data, c)
         rows = clipped_samples(values)
         if rows.size > CLIP_SHARE_MAX * n:
@@ -138,14 +168,11 @@ def _read_csv(path, drop_bad_rows):
     except FileNotFoundError:
         raise DataError(f"{path}: no such file") from None
     if not table:
-        raise DataError(f"{path}: empty file; expected a header row with columns "
-                        f"{list(REQUIRED_COLUMNS)}")
+        raise DataError(f"{path}: empty file; expected a header row: t, a command column "
+                        f"(xv or i) and some of {list(MEASURED_COLUMNS)}")
     header = [h.strip() for h in table[0][1]]
-    missing = [c for c in REQUIRED_COLUMNS if c not in header]
-    if missing:
-        raise DataError(f"{path}: missing column(s) {missing}; the header is {header}, expected "
-                        f"at least {list(REQUIRED_COLUMNS)} (t [s], xv [m], xp [m], P1 [Pa], P2 [Pa])")
-    index = [header.index(c) for c in REQUIRED_COLUMNS]
+    present = record_columns([c for c in COLUMNS if c in header], f"{path}: the header {header}")
+    index = [header.index(c) for c in present]
     values, lines, dropped = [], [], []
     for line, row in table[1:]:
         cells = [row[i].strip() if i < len(row) else "" for i in index]
@@ -153,9 +180,9 @@ def _read_csv(path, drop_bad_rows):
             dropped.append(line)
             continue
         values.append([finite_number(cell, path, line, c, DataError)
-                       for cell, c in zip(cells, REQUIRED_COLUMNS)])
+                       for cell, c in zip(cells, present)])
         lines.append(line)
-    cols = dict(zip(REQUIRED_COLUMNS, np.asarray(values, float).reshape(-1, 5).T))
+    cols = dict(zip(present, np.asarray(values, float).reshape(-1, len(present)).T))
     return cols, np.asarray(lines, int), dropped
 
 
@@ -163,8 +190,9 @@ def _read_logger_file(path, channels, drop_bad_rows):
     """(columns, sample number of each row, dropped samples, labeller) of a logger file."""
     if channels is None:
         raise DataError(f"{path}: a {FORMATS[path.suffix.lower()]} record needs a [channels] "
-                        "table in the rig file naming the logged channel of each of "
-                        f"{', '.join(c for c in REQUIRED_COLUMNS if c != 't')} (and optionally t)")
+                        "table in the rig file naming the logged channel of the command (xv or "
+                        "i) and of the measured channels (some of xp, P1, P2), and "
+                        "optionally t")
     wanted = channels.wanted()
     values, time = read_logged(path, wanted)
     if time is not None:
@@ -173,7 +201,8 @@ def _read_logger_file(path, channels, drop_bad_rows):
     names.setdefault("t", "the file's time base (t)")
     n = values["t"].size
     bad = np.zeros(n, bool)
-    for c in REQUIRED_COLUMNS:
+    present = [c for c in COLUMNS if c in values]
+    for c in present:
         finite = np.isfinite(values[c])
         if not finite.all() and not drop_bad_rows:
             k = int(np.argmin(finite))
@@ -181,7 +210,7 @@ def _read_logger_file(path, channels, drop_bad_rows):
                             "finite number (a dropout; --drop-bad-rows skips such samples)")
         bad |= ~finite
     samples = np.flatnonzero(~bad)
-    cols = {c: values[c][samples] for c in REQUIRED_COLUMNS}
+    cols = {c: values[c][samples] for c in present}
     dt = np.diff(values["t"])
     if dt.size and np.all(dt > 0):
         median = float(np.median(dt))
@@ -210,7 +239,7 @@ def _check_physical_range(path, cols, where, rig: Rig) -> None:
     """Refuse values the rig cannot produce (see :func:`read_time_series`)."""
     if rig.PS > 1e5:
         for c in ("P1", "P2"):
-            if np.max(np.abs(cols[c])) < 1000.0:
+            if c in cols and np.max(np.abs(cols[c])) < 1000.0:
                 raise DataError(f"{path}, column {c!r}: all |{c}| < 1000 while P_S = "
                                 f"{rig.PS:.4g} Pa; the pressures look like bar — give them in Pa")
     reach = rig.stroke / 2 + STROKE_MARGIN * rig.stroke
@@ -221,6 +250,8 @@ def _check_physical_range(path, cols, where, rig: Rig) -> None:
         ranges[c] = (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= {c} <= "
                                               f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa")
     for c, (low, high, expected, unit) in ranges.items():
+        if c not in cols:
+            continue
         bad = np.flatnonzero((cols[c] < low) | (cols[c] > high))
         if bad.size:
             k = int(bad[0])
@@ -262,10 +293,12 @@ class SupplyTable(Strict):
 
 
 class ValveTable(Strict):
-    """``[valve]``: flow coefficient α and spool stroke L."""
+    """``[valve]``: flow coefficient α, spool stroke L, and the rated current (the current
+    that opens the spool to ±L; needed by records whose command is the current ``i``)."""
 
     alpha: Quantity("m^2/(s Pa^0.5)", gt=0)
     L: Quantity("m", gt=0)
+    rated_current: Quantity("A", gt=0) | None = None
 
 
 class CylinderTable(Strict):
@@ -317,12 +350,22 @@ class ChannelsTable(Strict):
     (:mod:`hydrajax.io.logger_files`)."""
 
     t: LoggedChannelEntry | None = None
-    xv: LoggedChannelEntry
-    xp: LoggedChannelEntry
-    P1: LoggedChannelEntry
-    P2: LoggedChannelEntry
+    xv: LoggedChannelEntry | None = None
+    i: LoggedChannelEntry | None = None
+    xp: LoggedChannelEntry | None = None
+    P1: LoggedChannelEntry | None = None
+    P2: LoggedChannelEntry | None = None
 
-    @field_validator("t", "xv", "xp", "P1", "P2")
+    @model_validator(mode="after")
+    def _a_record(self):
+        present = [c for c in COLUMNS if c == TIME_COLUMN or getattr(self, c) is not None]
+        try:
+            record_columns(present, "the table")
+        except DataError as e:
+            raise ValueError(str(e)) from None
+        return self
+
+    @field_validator("t", "xv", "i", "xp", "P1", "P2")
     @classmethod
     def _unit_of_the_right_dimension(cls, entry, info: ValidationInfo):
         c = info.field_name
@@ -330,7 +373,8 @@ class ChannelsTable(Strict):
             try:
                 factor(entry.unit, COLUMN_UNITS[c])
             except Exception:
-                kind = "time" if c == "t" else "length" if c.startswith("x") else "pressure"
+                kind = {"t": "time", "i": "current"}.get(
+                    c, "length" if c.startswith("x") else "pressure")
                 raise ValueError(f"unit = {entry.unit!r}: expected a unit of {kind} "
                                  f"(convertible to {COLUMN_UNITS[c]})") from None
         return entry
@@ -338,7 +382,7 @@ class ChannelsTable(Strict):
     def wanted(self) -> dict[str, LoggedChannel]:
         """The mapped columns as :class:`~hydrajax.io.logger_files.LoggedChannel`."""
         return {c: LoggedChannel(e.name, e.unit or COLUMN_UNITS[c], COLUMN_UNITS[c])
-                for c in REQUIRED_COLUMNS if (e := getattr(self, c)) is not None}
+                for c in COLUMNS if (e := getattr(self, c)) is not None}
 
 
 class RigFile(Strict):
@@ -372,9 +416,11 @@ def read_rig_file(path) -> RigFile:
 
 
 def write_time_series(path, data: TimeSeries) -> None:
-    """Write ``t, xv, xp, P1, P2`` as CSV (SI units)."""
+    """Write ``t``, the command (``xv`` or ``i``) and the measured channels of ``data``
+    (:attr:`~.records.TimeSeries.measured`) as CSV (SI units)."""
+    names = (TIME_COLUMN, data.command_column) + data.measured
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(REQUIRED_COLUMNS)
-        for row in zip(data.t, data.xv, data.xp, data.P1, data.P2):
+        w.writerow(names)
+        for row in zip(*(getattr(data, c) for c in names)):
             w.writerow([repr(float(v)) for v in row])

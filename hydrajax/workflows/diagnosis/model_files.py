@@ -40,8 +40,15 @@ from ..fitting.servovalve_bench import LeakyServovalveTable
 from .data import CylinderTable, FitNames, LoadTable, OptionsTable, SupplyTable, ValveTable
 from .data import read_time_series
 from .effects import SYSTEM_EFFECTS, system_effects
-from .records import CHANNEL_UNITS, CHANNELS, REFERENCE_SETTINGS, STATE_COLUMNS, TimeSeries
-from .rig import DEFAULT_FIT, RIG_PARAMETERS, Rig
+from .records import (
+    CHANNEL_UNITS,
+    CHANNELS,
+    COMMAND_COLUMNS,
+    REFERENCE_SETTINGS,
+    STATE_COLUMNS,
+    TimeSeries,
+)
+from .rig import CALIBRATION_PARAMETERS, DEFAULT_FIT, Rig
 from .static import StaticBenchModel
 from .time_series import INITIAL_STATE, plant_for
 
@@ -50,9 +57,12 @@ VALVE_FORMAT = "hydrajax.diagnosed_valve.v1"
 WRITTEN_BY = "hydrajax diagnose"
 
 #: ``[model]`` keys of a rig model -> the diagnosis parameter each holds: a rig-file
-#: name (:data:`~.rig.RIG_PARAMETERS`) or ``effect.parameter`` of the effect library.
+#: name (:data:`~.rig.CALIBRATION_PARAMETERS`; ``command_gain`` is x_cmd per unit of
+#: the command, 1 for a spool-position record and m/A for a current record) or
+#: ``effect.parameter`` of the effect library.
 MODEL_KEYS = {
     "alpha": "valve.alpha",
+    "command_gain": "valve.current_gain",
     "beta": "cylinder.beta",
     "b": "load.b",
     "m": "load.m",
@@ -82,8 +92,10 @@ class RigTable(SupplyTable, ValveTable, CylinderTable, LoadTable, OptionsTable):
 ModelTable = pydantic.create_model(
     "ModelTable", __base__=Strict,
     __doc__="``[model]`` of a rig model: one SI value per :data:`MODEL_KEYS` entry.",
-    **{key: (float, ...) for key in MODEL_KEYS},
-    spool_lag=(bool, False), effects=(list[StrictStr], []))
+    # command_gain: files written before current records all hold a spool-position command
+    **{key: (float, 1.0 if key == "command_gain" else ...) for key in MODEL_KEYS},
+    spool_lag=(bool, False), effects=(list[StrictStr], []),
+    command=(Literal[tuple(COMMAND_COLUMNS)], "xv"))  # type: ignore[valid-type]
 
 InitialTable = pydantic.create_model(
     "InitialTable", __base__=Strict,
@@ -132,7 +144,7 @@ class ValveModelFile(Strict):
 def model_parameters(rig: Rig) -> list[FitParameter]:
     """One :class:`FitParameter` per :data:`MODEL_KEYS` entry, at the plant path the
     diagnosis gives that parameter (the rig's calibration paths and the effects' targets)."""
-    where = dict(RIG_PARAMETERS)
+    where = dict(CALIBRATION_PARAMETERS)
     for effect in system_effects(rig):
         for p in effect.parameters:
             where[f"{effect.name}.{p.name}"] = (p.target, p.unit)
@@ -154,14 +166,15 @@ def _inserted(plant, parameters, values: dict):
     return pset.insert(plant, jnp.asarray([float(values[k]) for k in pset.names]))
 
 
-def write_rig_model(path, rig: Rig, model: EffectPlant, effects) -> None:
+def write_rig_model(path, rig: Rig, model: EffectPlant, effects, command: str = "xv") -> None:
     """Write the augmented rig ``model`` (an :class:`EffectPlant` of ``rig``) with the
-    names of the ``effects`` added (:data:`RIG_FORMAT`)."""
+    names of the ``effects`` added (:data:`RIG_FORMAT`); ``command``: the command column
+    of the diagnosed record (``"xv"`` or ``"i"``), which a predicted record must have."""
     data = {
         "format": RIG_FORMAT,
-        "rig": dataclasses.asdict(rig),
+        "rig": {k: v for k, v in dataclasses.asdict(rig).items() if v is not None},
         "model": _values(model, model_parameters(rig))
-        | {"spool_lag": bool(model.spool_lag), "effects": list(effects)},
+        | {"spool_lag": bool(model.spool_lag), "effects": list(effects), "command": command},
         "initial": _values(model, _initial_parameters()),
     }
     write_toml(path, data, "Augmented rig model written by `hydrajax diagnose` (SI units).\n"
@@ -179,6 +192,11 @@ def read_rig_model(path, data: TimeSeries, initial_state: str = "data") -> tuple
 
 def _rig_model(f: RigModelFile, path, data, initial_state):
     rig = f.rig.rig()
+    if data.command_column != f.model.command:
+        raise ConfigError(f"{path}: model.command = {f.model.command!r}: the model was "
+                          f"diagnosed on a record commanded by {f.model.command!r}, and "
+                          f"{data.source} has {data.command_column!r}; its command gain "
+                          "holds for that command only")
     plant = _inserted(plant_for(rig, data), model_parameters(rig), f.model.model_dump())
     if f.model.spool_lag:
         plant = SYSTEM_EFFECTS["spool_dynamics"](rig).refit_variant(plant)
@@ -193,7 +211,8 @@ def _rig_model(f: RigModelFile, path, data, initial_state):
 
 
 def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
-    """Simulate a rig model on the ``t, xv, xp, P1, P2`` record ``input_path``
+    """Simulate a rig model on the record ``input_path`` (``t``, the command ``xv`` or
+    ``i``, and the measured channels, :func:`~.data.read_time_series`)
     (adaptive solve at :data:`~.records.REFERENCE_SETTINGS`): x_p, P_1, P_2 at its
     times. ``options.initial_state`` as for :func:`read_rig_model`; the status line
     names the solver status."""

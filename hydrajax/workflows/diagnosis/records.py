@@ -34,60 +34,101 @@ CHANNEL_UNITS = ("m", "Pa", "Pa")
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
 
 
+#: The command columns a record may carry: the spool position, or the valve current.
+COMMAND_COLUMNS = {"xv": "m", "i": "A"}
+
+
 @dataclasses.dataclass(frozen=True)
 class TimeSeries:
     """Measured (or generated) rig data, SI units, rows in time order.
 
     Attributes:
-        t [s], xv [m], xp [m], P1 [Pa], P2 [Pa]: equal-length 1-D arrays.
+        t [s]: 1-D array of the sample times.
+        xv [m]: the command as spool position, or ``None`` when the record has the
+            valve current ``i`` instead.
+        xp [m], P1 [Pa], P2 [Pa]: the measured channels, arrays like ``t``; any of
+            them may be ``None`` (not measured), but not all. A channel not
+            measured is stored as NaN and masked like a clipped sample: no fit,
+            gap or residual count uses it (:attr:`measured` lists the others).
         source: where the data came from (file name or generator description).
         truth: for generated data, the hidden effects and strengths (else empty).
         dropped_lines: file lines skipped as dropouts when read (empty or non-finite cells).
         clipped: ``{column: row indices}`` of samples of ``xp``, ``P1``, ``P2`` at a
             transducer's limit (found when read, :func:`~.data.clipped_samples`):
             masked, they carry no weight in any fit or gap.
+        i [A]: the command as valve current (``xv`` is then ``None``); the rig's
+            ``rated_current`` scales it to a spool position (:meth:`~.rig.Rig.plant`).
     """
 
     t: np.ndarray
-    xv: np.ndarray
-    xp: np.ndarray
-    P1: np.ndarray
-    P2: np.ndarray
+    xv: np.ndarray | None
+    xp: np.ndarray | None
+    P1: np.ndarray | None
+    P2: np.ndarray | None
     source: str = ""
     truth: dict = dataclasses.field(default_factory=dict)
     dropped_lines: tuple[int, ...] = ()
     clipped: dict = dataclasses.field(default_factory=dict)
+    i: np.ndarray | None = None
+    measured: tuple[str, ...] = dataclasses.field(init=False)
 
     def __post_init__(self):
         n = np.size(self.t)
-        for name in ("t", "xv", "xp", "P1", "P2"):
-            a = np.asarray(getattr(self, name), float)
+        if (self.xv is None) == (self.i is None):
+            given = "both" if self.xv is not None else "neither"
+            raise ParameterError(f"TimeSeries({self.source}): {given} of the command columns "
+                                 "'xv' (spool position) and 'i' (valve current) given; expected "
+                                 "exactly one")
+        # a channel not measured is None, or all NaN once stored (dataclasses.replace)
+        measured = tuple(c for c in MEASURED_COLUMNS if getattr(self, c) is not None
+                         and not np.all(np.isnan(np.asarray(getattr(self, c), float))))
+        if not measured:
+            raise ParameterError(f"TimeSeries({self.source}): none of the measured columns "
+                                 f"{list(MEASURED_COLUMNS)} given; expected at least one")
+        object.__setattr__(self, "measured", measured)
+        for name in ("t", self.command_column) + MEASURED_COLUMNS:
+            a = getattr(self, name)
+            a = np.full(n, np.nan) if a is None else np.asarray(a, float)
             object.__setattr__(self, name, a)
             if a.ndim != 1 or a.size != n:
                 raise ParameterError(f"TimeSeries({self.source}): column {name!r} has shape "
                                      f"{a.shape}; expected ({n},) like t")
 
+    @property
+    def command_column(self) -> str:
+        """``"xv"`` (spool position [m]) or ``"i"`` (valve current [A])."""
+        return "xv" if self.xv is not None else "i"
+
+    @property
+    def command_samples(self) -> np.ndarray:
+        """The command's samples, in :data:`COMMAND_COLUMNS` units of :attr:`command_column`."""
+        return getattr(self, self.command_column)
+
     def valid(self) -> np.ndarray:
-        """(n, 3) False at the :attr:`clipped` samples of x_p, P_1, P_2."""
+        """(n, 3) False at the :attr:`clipped` samples of x_p, P_1, P_2 and on every
+        sample of a channel not :attr:`measured`."""
         ok = np.ones((np.size(self.t), 3), bool)
         for k, c in enumerate(MEASURED_COLUMNS):
             ok[np.asarray(self.clipped.get(c, ()), int), k] = False
+            if c not in self.measured:
+                ok[:, k] = False
         return ok
 
     @property
     def observed(self) -> np.ndarray:
-        """(n, 3): x_p, P_1, P_2."""
+        """(n, 3): x_p, P_1, P_2 (NaN in a channel not measured)."""
         return np.stack([self.xp, self.P1, self.P2], axis=1)
 
     def command(self, between: str = "spline") -> AbstractSignal:
-        """x_v(t) [m] through the samples: between them a natural cubic spline
-        (``between="spline"``) or linear (``"linear"``, a first-order hold;
-        :data:`~.rig.COMMAND_BETWEEN_SAMPLES`)."""
+        """The command through its samples (x_v [m] or i [A]): between them a natural
+        cubic spline (``between="spline"``) or linear (``"linear"``, a first-order
+        hold; :data:`~.rig.COMMAND_BETWEEN_SAMPLES`)."""
         t = self.t - self.t[0]
+        u = self.command_samples
         if between == "spline":
-            return CubicSplineSignal.through(t, self.xv)
+            return CubicSplineSignal.through(t, u)
         if between == "linear":
-            return PiecewiseLinearSignal(jnp.asarray(t), jnp.asarray(self.xv))
+            return PiecewiseLinearSignal(jnp.asarray(t), jnp.asarray(u))
         raise ParameterError(f"TimeSeries.command(between={between!r}): expected one of "
                              f"{COMMAND_BETWEEN_SAMPLES}")
 
@@ -153,13 +194,28 @@ def segment_starts(n: int, segment_length: int = SEGMENT_LENGTH) -> np.ndarray:
     return np.arange(k) * length
 
 
-def data_segment_states(data: TimeSeries, starts) -> np.ndarray:
+def data_segment_states(data: TimeSeries, starts, plant=None) -> np.ndarray:
     """(K − 1, 4) start values of the later segments' states from the record: measured
-    x_p, P_1, P_2 and ẋ_p from a central difference of x_p over ±2 rows."""
+    x_p, P_1, P_2 and ẋ_p from a central difference of x_p over ±2 rows.
+
+    A channel the record does not measure (and ẋ_p without x_p) is taken from a
+    simulation of ``plant`` over the record (RK4, 8 steps per sample interval),
+    or, where that is not finite, from ``plant``'s initial state."""
     rows = np.asarray(starts[1:], int)
     lo, hi = np.maximum(rows - 2, 0), np.minimum(rows + 2, data.t.size - 1)
     v = (data.xp[hi] - data.xp[lo]) / (data.t[hi] - data.t[lo])
-    return np.stack([data.xp[rows], v, data.P1[rows], data.P2[rows]], axis=1).reshape(-1, 4)
+    out = np.stack([data.xp[rows], v, data.P1[rows], data.P2[rows]], axis=1).reshape(-1, 4)
+    if rows.size and not np.all(np.isfinite(out)):
+        if plant is None:
+            raise ParameterError(f"data_segment_states({data.source}): the record does not "
+                                 f"measure {sorted(set(MEASURED_COLUMNS) - set(data.measured))}; "
+                                 "pass the plant whose simulation stands in for them")
+        ts = jnp.asarray(data.t[: rows[-1] + 1] - data.t[0])
+        y = np.asarray(simulate_fixed_step(plant, ts, 8).states)[rows][:, _SEGMENT_STATE_COLUMNS]
+        y0 = np.asarray(plant.initial_state())[list(_SEGMENT_STATE_COLUMNS)]
+        y = np.where(np.isfinite(y), y, y0)
+        out = np.where(np.isfinite(out), out, y)
+    return out
 
 
 def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fraction=0.3,
@@ -203,7 +259,7 @@ def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fra
     held = np.concatenate([heldout_mask(n, heldout_fraction), np.zeros(k - 1, bool)])
     valid = np.concatenate([data.valid(), np.ones((k - 1, 3), bool)])
     held2 = np.repeat(held[:, None], 3, axis=1) & valid
-    obs = np.concatenate([data.observed, np.zeros((k - 1, 3))])
+    obs = np.concatenate([np.where(valid[:n], data.observed, 0.0), np.zeros((k - 1, 3))])
     sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), obs.shape).copy()
     ch = Channel(",".join(CHANNELS), _SegmentedStates(substeps, n), jnp.asarray(t[idx]),
                  obs, sig, (~held2 & valid).astype(float), "m,Pa,Pa")

@@ -13,7 +13,7 @@ from .data import COLUMN_UNITS, read_rig_file, read_time_series, with_clipping_m
 from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
-from .rig import RIG_PARAMETERS
+from .rig import CALIBRATION_PARAMETERS
 from .records import (
     DEFAULT_SIGMA,
     SEGMENT_LENGTH,
@@ -48,11 +48,13 @@ GAP_UNIT = ("noise-normalised rms over x_p, P_1, P_2 on the held-out segment "
             "(1 = noise floor)")
 
 
-def baseline_parameters(rig, plant):
-    """The rig's calibration parameters as :class:`FitParameter` (within ×/÷ 10 of the rig value)."""
+def baseline_parameters(rig, plant, command_column: str = "xv"):
+    """The rig's calibration parameters as :class:`FitParameter` (within ×/÷ 10 of the
+    rig value): :meth:`~.rig.Rig.calibration_names` of a record commanded by
+    ``command_column``, then the initial state and the segment start states."""
     out = []
-    for name in rig.fit:
-        path, unit = RIG_PARAMETERS[name]
+    for name in rig.calibration_names(command_column):
+        path, unit = CALIBRATION_PARAMETERS[name]
         v = float(ParameterSet.resolve(plant, [FitParameter(name, path)]).read(plant)[0])
         if v > 0:
             out.append(FitParameter(name, path, v / 10, v * 10, "linear", unit, v))
@@ -78,14 +80,29 @@ INITIAL_ROWS = 8
 
 
 def plant_for(rig, data):
-    """The rig's baseline plant driven by the data's x_v (a spline through the samples,
-    or linear between them: ``rig.command_between_samples``), starting at rest at the
-    mean of the first :data:`INITIAL_ROWS` rows' x_p, P_1, P_2 (what ``predict`` uses)."""
+    """The rig's baseline plant driven by the data's command (x_v, or the current i
+    scaled by L/i_rated; a spline through the samples, or linear between them:
+    ``rig.command_between_samples``), starting at rest at the mean of the first
+    :data:`INITIAL_ROWS` rows' x_p, P_1, P_2 (what ``predict`` uses).
+
+    A channel the record does not measure starts at rest too: x_p at mid-stroke,
+    a missing pressure from the force balance A_1 P_1 − A_2 P_2 = k x_p with the
+    other, both from that balance with P_1 + P_2 = P_S + P_R. The calibration
+    fits the initial state (:func:`baseline_parameters`), so these are start values."""
     n = min(INITIAL_ROWS, data.t.size)
-    return rig.plant(data.command(rig.command_between_samples),
-                     initial_position=float(np.mean(data.xp[:n])),
-                     initial_pressures=(float(np.mean(data.P1[:n])),
-                                        float(np.mean(data.P2[:n]))))
+    first = {c: float(np.mean(getattr(data, c)[:n])) for c in data.measured}
+    x = first.get("xp", 0.0)
+    force = rig.k * x
+    if "P1" in first and "P2" not in first:
+        first["P2"] = (rig.A1 * first["P1"] - force) / rig.A2
+    elif "P2" in first and "P1" not in first:
+        first["P1"] = (rig.A2 * first["P2"] + force) / rig.A1
+    elif "P1" not in first:
+        first["P1"] = (force + rig.A2 * (rig.PS + rig.PR)) / (rig.A1 + rig.A2)
+        first["P2"] = rig.PS + rig.PR - first["P1"]
+    return rig.plant(data.command(rig.command_between_samples), initial_position=x,
+                     initial_pressures=(first["P1"], first["P2"]),
+                     command_gain=rig.command_gain(data.command_column))
 
 
 def start_plant(rig, data, segment_length: int = SEGMENT_LENGTH):
@@ -96,8 +113,8 @@ def start_plant(rig, data, segment_length: int = SEGMENT_LENGTH):
     plant = plant_for(rig, data)
     starts = segment_starts(data.t.size, segment_length)
     if starts.size > 1:
-        plant = with_segment_states(plant, data_segment_states(data, starts))
-    for p in baseline_parameters(rig, plant):
+        plant = with_segment_states(plant, data_segment_states(data, starts, plant))
+    for p in baseline_parameters(rig, plant, data.command_column):
         if p.lower == 0.0:  # start strictly inside the bounds
             plant = ParameterSet.resolve(plant, [p]).insert(plant, np.asarray([0.01 * p.typical_value]))
     return plant
@@ -157,18 +174,24 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 
     def locate(model):
         pred = np.asarray(channel.predict(model))[:n]
-        # a masked (clipped) sample adds no residual: its observation is the prediction
+        # a masked (clipped or not measured) sample adds no residual: its observation
+        # is the prediction; the regions see the commanded spool position
         obs = np.where(valid, data.observed, pred)
-        seen = dataclasses.replace(data, xp=obs[:, 0], P1=obs[:, 1], P2=obs[:, 2])
+        xv = float(np.asarray(model.command_gain)) * data.command_samples
+        seen = dataclasses.replace(data, xv=xv, i=None, xp=obs[:, 0], P1=obs[:, 1],
+                                   P2=obs[:, 2])
         return localise_time_series(seen, pred, sigma, rig)
 
     # the whole library rides along (held off) so that every candidate set shares
     # one compiled fit
-    rep = diagnose(plant, baseline_parameters(rig, plant), cands, [channel], [held],
+    rep = diagnose(plant, baseline_parameters(rig, plant, data.command_column), cands, [channel], [held],
                    fit_settings, n_train, library=system_effects(rig), refit_top=refit_top,
-                   max_effects=max_effects, locate=locate, log=log, robust=robust)
+                   max_effects=max_effects, locate=locate, log=log, robust=robust,
+                   identify=rig.calibration_names(data.command_column))
     rep["channel"] = rep.pop("channels")[0]  # with the robust σ when down-weighted
     rep["heldout"] = held[:n]  # the samples' rows (the continuity rows follow in the channel)
+    rep["measured"] = list(data.measured)
+    rep["command"] = data.command_column
     rep["substeps"] = substeps
     rep["segments"] = int(held.shape[0] - n + 1)
     rep["integration_error"] = {k: integration_error(m, data, substeps, sigma)
@@ -189,8 +212,8 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | None = None,
                          segment_length: int | None = None, drop_bad_rows: bool = False,
                          robust: bool = False, log=None) -> dict:
-    """:func:`diagnose_time_series` on the record ``data_path`` (a ``t, xv, xp, P1, P2``
-    CSV, or a ``.mat``/HDF5/TDMS file through the rig file's ``[channels]``;
+    """:func:`diagnose_time_series` on the record ``data_path`` (a CSV of ``t``, the command
+    ``xv`` or ``i`` and some of ``xp, P1, P2``, or a ``.mat``/HDF5/TDMS file through the rig file's ``[channels]``;
     :func:`~.data.read_time_series`) of the rig in ``rig_path``
     (:func:`~.data.read_rig`).
 

@@ -87,6 +87,37 @@ REFIT_MAX_STEPS = 50
 PRUNE_SE = 3.0
 
 
+#: A calibration parameter is *identified* by a record when the fit's SVD finds it
+#: determined and its standard error is at most this share of its value; with a
+#: larger share it is *weakly identified*; otherwise *not identified*.
+IDENTIFIED_RSE = 0.1
+
+
+def identifiability(result, names) -> dict:
+    """Per parameter of ``names`` in the fit ``result``: value, standard error, relative
+    standard error, the parameter it correlates with most (and ρ), and the verdict
+    ``"identified"`` / ``"weakly identified"`` / ``"not identified"``
+    (:data:`IDENTIFIED_RSE`; not identified: the fit's SVD leaves it undetermined,
+    :attr:`~hydrajax.workflows.fitting.FitResult.unidentifiable`)."""
+    all_names = list(result.names)
+    est, se = np.asarray(result.estimates), np.asarray(result.standard_errors)
+    ok, corr = np.asarray(result.identifiable), np.asarray(result.correlation)
+    out = {}
+    for name in names:
+        k = all_names.index(name)
+        rse = float(se[k] / abs(est[k])) if est[k] != 0 and np.isfinite(se[k]) else float("inf")
+        others = [j for j in range(len(all_names)) if j != k]
+        j = max(others, key=lambda j: abs(corr[k, j])) if others else None
+        verdict = ("not identified" if not ok[k] or not np.isfinite(rse) else
+                   "identified" if rse <= IDENTIFIED_RSE else "weakly identified")
+        out[name] = {"value": float(est[k]), "standard_error": float(se[k]),
+                     "unit": result.units[k], "relative_standard_error": rse,
+                     "most_correlated_with": None if j is None else all_names[j],
+                     "correlation": None if j is None else float(corr[k, j]),
+                     "verdict": verdict}
+    return out
+
+
 def _params_report(result):
     d = result.as_dict()
     return {k: {"value": v["value"], "standard_error": v["standard_error"], "unit": v["unit"]}
@@ -127,7 +158,7 @@ def _ranking(rnd):
 
 def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train, *,
              library=None, refit_top=2, max_effects=3, locate=None, log=None, use_prior=True,
-             robust: float | None = None):
+             robust: float | None = None, identify=()):
     """Run the diagnosis (module doc). ``locate(model) -> findings`` describes the residuals.
 
     Returns a dict: ``effect``, ``effects``, ``ranking`` (per round, every
@@ -149,7 +180,11 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
 
     ``robust``: the Huber threshold c (e.g. :data:`HUBER_THRESHOLD`; ``None``: plain
     least squares). The report's ``robust`` then gives c, the robust scale per
-    column and the down-weighted rows per column."""
+    column and the down-weighted rows per column.
+
+    ``identify``: names of baseline parameters whose identifiability by these data
+    the report's ``identifiability`` gives (:func:`identifiability`, from the
+    final fit: the calibrated baseline when no effect is added)."""
     say = log or (lambda *a: None)
     channels = tuple(channels)
     library = list(effects) if library is None else list(library)
@@ -238,6 +273,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
                                           / ev0.n_heldout)) if ev0.n_heldout else None),
         "at_noise_floor": [r.at_noise_floor for r in found.rounds],
         "robust": robust_report,
+        "identifiability": identifiability(current_fit, identify),
         "channels": channels,
     }
 
