@@ -294,3 +294,41 @@ def test_held_parameters_give_the_fit_of_the_others(decay_fit):
     cov = np.linalg.inv(jac.T @ jac) * float(np.sum(ref.fun ** 2)) / (T.size - 2)
     np.testing.assert_allclose(np.asarray(part.standard_errors), np.sqrt(np.diag(cov)),
                                rtol=1e-4)
+
+
+def test_step_limit_stops_as_max_steps_does_in_the_same_program():
+    # a fit stopped by step_limit = k under a larger max_steps gives the fit with
+    # max_steps = k: the same iterates, step count and "maximum number of steps"
+    # result; two limits under one max_steps share one compiled program
+    import equinox as eqx
+    import jax.numpy as jnp
+
+    from hydrajax.workflows.fitting import Channel, FitParameter, FitSettings, fit
+    from hydrajax.workflows.fitting.solve import _fit_jit
+
+    class Decay(eqx.Module):
+        a: float
+        k: float
+
+    def curve(m, t):
+        return m.a * jnp.exp(-m.k * t)
+
+    t = jnp.linspace(0.0, 3.0, 40)
+    y = np.asarray(curve(Decay(2.0, 1.3), t))
+    params = [FitParameter("a", "a", 0.01, 100.0, "log", "1", 1.0),
+              FitParameter("k", "k", 0.01, 100.0, "log", "1/s", 1.0)]
+    channels = [Channel("y", curve, t, y, 1e-3)]
+    start = Decay(0.05, 20.0)
+    base = dict(rtol=1e-12, atol=1e-14, covariance="sigma")
+    short = fit(start, params, channels, FitSettings(max_steps=3, **base))
+    assert not bool(short.converged) and int(short.num_steps) == 3
+    before = _fit_jit._cached._cache_size()
+    limited = [fit(start, params, channels, FitSettings(max_steps=200, step_limit=k, **base))
+               for k in (3, 4)]
+    assert _fit_jit._cached._cache_size() - before == 1
+    assert int(limited[0].num_steps) == 3 and limited[0].message == short.message
+    np.testing.assert_array_equal(np.asarray(limited[0].estimates), np.asarray(short.estimates))
+    assert int(limited[1].num_steps) == 4
+    full = fit(start, params, channels, FitSettings(max_steps=200, **base))
+    assert bool(full.converged)
+    np.testing.assert_allclose(np.asarray(full.estimates), [2.0, 1.3], rtol=1e-8)

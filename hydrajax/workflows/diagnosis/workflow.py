@@ -199,7 +199,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
     prior = pset.read(model)[:n_base]
     base = fit_free(model, pset, free, channels, fit_settings)
     refit_settings = dataclasses.replace(
-        fit_settings, max_steps=min(fit_settings.max_steps, REFIT_MAX_STEPS))
+        fit_settings, step_limit=min(fit_settings.max_steps, REFIT_MAX_STEPS))
     state = ("converged" if bool(base.converged) else
              f"not converged in {int(base.num_steps)} steps ({base.message.split('.')[0]})")
     say(f"baseline: {state}, reduced chi2 {float(base.reduced_chi2):.4g}")

@@ -30,7 +30,7 @@ implicit function theorem (``optx.ImplicitAdjoint``).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import equinox as eqx
 import jax
@@ -70,6 +70,13 @@ class FitSettings(eqx.Module):
         covariance: ``"residual"`` (scale by the reduced χ²) or ``"sigma"`` (static).
         singular_tolerance: relative singular value below which the normalised
             Jacobian is rank deficient [-].
+        step_limit: steps after which the solve stops (``None``: ``max_steps``;
+            at most ``max_steps``). Unlike ``max_steps`` it is an input of the
+            compiled program, not part of it: fits with different limits under
+            the same ``max_steps`` share one program (a diagnosis's calibration
+            and its shorter refits). Stopping at the limit is stopping at
+            ``max_steps``: the same iterates and the same "maximum number of
+            steps" result.
     """
 
     rtol: float
@@ -78,6 +85,7 @@ class FitSettings(eqx.Module):
     solver: str = eqx.field(static=True, default="levenberg_marquardt")
     covariance: str = eqx.field(static=True, default="residual")
     singular_tolerance: float = 1e-8
+    step_limit: int | Array | None = None
 
     def __check_init__(self):
         if self.solver not in SOLVERS:
@@ -92,9 +100,58 @@ class FitSettings(eqx.Module):
         if not (isinstance(self.max_steps, int) and self.max_steps > 0):
             raise ParameterError(f"FitSettings(max_steps={self.max_steps!r}): max_steps must "
                                  "be a positive integer")
+        limit = self.step_limit
+        if isinstance(limit, int | np.integer) and not 0 < limit <= self.max_steps:
+            raise ParameterError(f"FitSettings(step_limit={limit!r}): expected an integer in "
+                                 f"1 … max_steps = {self.max_steps}")
 
     def make_solver(self):
-        return SOLVERS[self.solver](rtol=self.rtol, atol=self.atol)
+        inner = SOLVERS[self.solver](rtol=self.rtol, atol=self.atol)
+        if self.step_limit is None:
+            return inner
+        return _StepLimited.of(inner, self.step_limit)
+
+    def compiled(self) -> FitSettings:
+        """These settings with the step limit as an array (an input of the compiled
+        fit: ``max_steps`` when not set), so that fits differing only in it share
+        one program."""
+        limit = self.max_steps if self.step_limit is None else self.step_limit
+        return dataclasses.replace(self, step_limit=jnp.asarray(limit, jnp.int32))
+
+
+class _StepLimited(optx.AbstractLeastSquaresSolver):
+    """``inner``, stopped after ``limit`` steps (an array) as ``max_steps`` would stop it
+    (:attr:`FitSettings.step_limit`)."""
+
+    inner: optx.AbstractLeastSquaresSolver
+    limit: Array
+    rtol: float  # the inner solver's (its terminate decides convergence)
+    atol: float
+    norm: Callable = eqx.field(static=True)
+
+    @classmethod
+    def of(cls, inner, limit):
+        return cls(inner, jnp.asarray(limit), inner.rtol, inner.atol, inner.norm)
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags):
+        return (self.inner.init(fn, y, args, options, f_struct, aux_struct, tags),
+                jnp.asarray(0, jnp.int32))
+
+    def step(self, fn, y, args, options, state, tags):
+        inner, k = state
+        y, inner, aux = self.inner.step(fn, y, args, options, inner, tags)
+        return y, (inner, k + 1), aux
+
+    def terminate(self, fn, y, args, options, state, tags):
+        inner, k = state
+        done, result = self.inner.terminate(fn, y, args, options, inner, tags)
+        at_limit = k >= self.limit
+        result = optx.RESULTS.where(done | ~at_limit, result,
+                                    optx.RESULTS.nonlinear_max_steps_reached)
+        return done | at_limit, result
+
+    def postprocess(self, fn, y, aux, args, options, state, tags, result):
+        return self.inner.postprocess(fn, y, aux, args, options, state[0], tags, result)
 
 
 class FitResult(eqx.Module):
@@ -395,7 +452,8 @@ def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, sett
     if theta0.ndim != 1 or (free is not None and free.ndim != 1):
         raise ParameterError("fit: initial and free must have shape (p,); use fit_many for "
                              "several starts")
-    return _fit_jit(_arrays(model), pset, channels, settings, theta0, diagnostics, free)
+    return _fit_jit(_arrays(model), pset, channels, settings.compiled(), theta0, diagnostics,
+                    free)
 
 
 @eqx.filter_jit
