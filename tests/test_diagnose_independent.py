@@ -9,13 +9,15 @@ multisine record — a real mismatch that the score tests find significant
 say "none" there, because the baseline's held-out residuals are at the noise
 floor (``docs/diagnosis.md``, the decision rule).
 
-Default suite: the multisine record (0.8 s at 250 Hz) clean in three seeds and
+Default suite: the multisine record (0.8 s at 250 Hz) clean in two seeds and
 with two hidden effects; the rig option ``command_between_samples = "linear"``
 against the simulator's trajectories; the 5 ms spool lag on the resonance
-record with every candidate (the score test ranks it fifth; found because the
-rest are refitted when the significant ones leave the gap above the noise
-floor); glitches with ``robust``. ``-m expensive``: the diagnosis with the
-linear option, ten seeds of every case, and the issue's 4 s at 1 kHz records."""
+record with the two candidates the score test ranks above it (with every
+candidate it ranks fifth; found because the rest are refitted when the
+significant ones leave the gap above the noise floor); glitches with
+``robust``. ``-m expensive``: the diagnosis with the linear option, the
+glitched record by least squares, the spool lag with every candidate, ten
+seeds of every case, and the issue's 4 s at 1 kHz records."""
 
 import numpy as np
 import pytest
@@ -77,7 +79,8 @@ def named(rep, name, floor=None):
 
 
 def test_clean_records_answer_none(tmp_path):
-    for rep in diagnose_independent(tmp_path, {}, MULTISINE, ALL, SEEDS):
+    # two seeds here; ten under -m expensive (test_clean_records_answer_none_in_nine_of_ten_seeds)
+    for rep in diagnose_independent(tmp_path, {}, MULTISINE, ALL, SEEDS[:2]):
         assert rep["effect"] == "none", (rep["effect"], rep["gap_before"])
         assert rep["effects"] == []
         # the noise floor decided it: the baseline's held-out gap is below the bound
@@ -129,9 +132,18 @@ def test_linear_command_option_removes_the_interpolation_misfit(tmp_path):
     assert abs(est["value"] - 200.0) < 5 * est["standard_error"] + 10.0
 
 
-def test_strong_spool_lag_scored_low_is_still_found(tmp_path):
+#: Candidates of the spool-lag record: the two the score test ranks first with every
+#: candidate offered (cylinder_leakage 360, valve_leakage 18.7 against the lag's 5.2,
+#: fifth of six) and the lag; every candidate under -m expensive.
+LAG_CANDIDATES = ["cylinder_leakage", "valve_leakage", "spool_dynamics"]
+
+
+@pytest.mark.parametrize("candidates", [LAG_CANDIDATES,
+                                        pytest.param(ALL, marks=pytest.mark.expensive)],
+                         ids=["top_two_and_the_lag", "all"])
+def test_strong_spool_lag_scored_low_is_still_found(tmp_path, candidates):
     (rep,) = diagnose_independent(tmp_path, {"spool_dynamics": ir.NOMINAL["spool_dynamics"]},
-                                  RESONANCE, ALL, SEEDS[:1])
+                                  RESONANCE, candidates, SEEDS[:1])
     first = {r["effect"]: r for r in rep["ranking"][0]}
     # the local score test does not rank it among the two refitted first ...
     ahead = sorted(first.values(), key=lambda r: -r["score_scaled"])[:2]
@@ -153,18 +165,29 @@ def _glitch(rec):
             rec[column][row] += jump
 
 
+GLITCH_CASE = ({"valve_lap": ir.NOMINAL["valve_lap"]},
+               ["valve_lap", "valve_leakage", "coulomb_friction"])
+
+
+@pytest.mark.expensive
+def test_glitches_pull_least_squares_off(tmp_path):
+    # the record of test_robust_down_weights_glitches_and_names_the_effect by
+    # plain least squares: no effect found, or the gap left far above the floor
+    hidden, candidates = GLITCH_CASE
+    (plain,) = diagnose_independent(tmp_path, hidden, MULTISINE, candidates, SEEDS[:1],
+                                    edit=_glitch)
+    assert plain["effect"] != "valve_lap" or plain["gap_after"] > 1.2
+    assert plain["robust"] is None
+
+
 def test_robust_down_weights_glitches_and_names_the_effect(tmp_path):
     # a 30 µm overlap and four glitches inside the physical range (a pressure
     # spike of 3 MPa, a position jump of 2 mm): least squares is pulled off by
     # them (no effect found, the gap left far above the floor); Huber weights
     # from the model that explains the record list exactly the glitched rows
     # among those beyond 3 robust sd and name the overlap
-    hidden = {"valve_lap": ir.NOMINAL["valve_lap"]}
-    candidates = ["valve_lap", "valve_leakage", "coulomb_friction"]
-    (plain,) = diagnose_independent(tmp_path, hidden, MULTISINE, candidates, SEEDS[:1],
-                                    edit=_glitch)
-    assert plain["effect"] != "valve_lap" or plain["gap_after"] > 1.2
-    assert plain["robust"] is None
+    # (the same record by least squares: test_glitches_pull_least_squares_off)
+    hidden, candidates = GLITCH_CASE
     (rep,) = diagnose_independent(tmp_path, hidden, MULTISINE, candidates, SEEDS[:1],
                                   edit=_glitch, robust=True)
     assert named(rep, "valve_lap")

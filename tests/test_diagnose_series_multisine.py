@@ -1,7 +1,8 @@
 """Time-series diagnosis on the multi-sine record (0.8 s at 250 Hz): the motion effects.
 
-Every effect named in seed 0 here (clean data: three seeds); ``-m expensive`` runs ten seeds
-and asks for the issue's 9 of 10. See ``hidden_effects`` for the rig and noise."""
+Every effect named in seed 0 here (clean data: three seeds; the alternatives and the
+two-effect record in seed 0, three seeds under ``-m expensive``); ``-m expensive`` runs
+ten seeds and asks for the issue's 9 of 10. See ``hidden_effects`` for the rig and noise."""
 
 import json
 from csv import DictReader
@@ -39,7 +40,9 @@ def test_clean_data_answers_none():
         assert rep["gap_after"] < 1.3
 
 
-def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine():
+@pytest.mark.parametrize("seeds", [SEEDS[:1], pytest.param(SEEDS, marks=pytest.mark.expensive)],
+                         ids=["seed0", "three_seeds"])
+def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine(seeds):
     # On a mass-damper load P_L ~ (b v + m a)/A, so a cross-port leak R_ip P_L takes
     # R_ip b/A^2 off the flow gain (absorbed by alpha) and acts as a spool lag
     # tau = R_ip m/A^2 (0.48 ms here) as long as compressibility plays no part: on the
@@ -50,8 +53,9 @@ def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine():
     R_ip = 6e-12
     tau_equiv = R_ip * RIG.m / RIG.A1 ** 2
     other = {"cylinder_leakage": "spool_dynamics", "spool_dynamics": "cylinder_leakage"}
+    # seed 0 here (the suite's time); the three seeds under -m expensive
     for rep in diagnose_seeds({"cylinder_leakage": {"R_ip": R_ip}}, MULTISINE,
-                              ["cylinder_leakage", "spool_dynamics"]):
+                              ["cylinder_leakage", "spool_dynamics"], seeds):
         assert rep["effect"] in other
         assert other[rep["effect"]] in rep["alternatives"][rep["effect"]]
         if rep["effect"] == "spool_dynamics":
@@ -60,10 +64,12 @@ def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine():
         assert rep["gap_after"] < 1.3
 
 
-def test_two_hidden_effects_are_both_found():
+@pytest.mark.parametrize("seeds", [SEEDS[:1], pytest.param(SEEDS, marks=pytest.mark.expensive)],
+                         ids=["seed0", "three_seeds"])
+def test_two_hidden_effects_are_both_found(seeds):
     hidden = {"coulomb_friction": {"mu": 200.0}, "valve_lap": {"lap": -3e-5}}
     for rep in diagnose_seeds(hidden, MULTISINE, ["coulomb_friction", "valve_lap",
-                                                  "cylinder_leakage"]):
+                                                  "cylinder_leakage"], seeds):
         assert sorted(rep["effects"]) == ["coulomb_friction", "valve_lap"]
         assert rep["gap_after"] < 1.3
         for name, strength in hidden.items():
