@@ -187,3 +187,24 @@ def test_unmeasured_segment_states_come_from_the_simulation():
     np.testing.assert_allclose(got[:, 3], p2[rows], rtol=0, atol=1e-2 * ir.NOISE["P_2"])
     with pytest.raises(ValueError, match="pass the plant"):
         data_segment_states(data, starts)
+
+
+def test_current_model_predicts_its_record_and_refuses_a_spool_record(reports, record,
+                                                                       tmp_path):
+    # the diagnosed model of the current record, written and read back: from the
+    # fitted initial state it reproduces the record's x_p at the noise level (the
+    # diagnosis ended at the noise floor); a record commanded by xv is refused
+    from hydrajax.io.model_files import PredictOptions
+    from hydrajax.workflows.diagnosis.model_files import predict_rig, write_rig_model
+
+    rep = reports["current"]
+    model = tmp_path / "model.toml"
+    write_rig_model(model, rep["rig"], rep["models"]["final"], rep["effects"], rep["command"])
+    csv = _write(tmp_path / "i.csv", record, ("t", "i", "xp", "P1", "P2"))
+    pred = predict_rig(model, csv, PredictOptions(initial_state="model"))
+    x = pred.predicted["x_p"][0]
+    z = (x - record["xp"]) / ir.NOISE["x_p"]
+    assert np.sqrt(np.mean(z ** 2)) < 1.5
+    spool = _write(tmp_path / "xv.csv", record, ("t", "xv", "xp"))
+    with pytest.raises(ConfigError, match=r"model.command = 'i'.*has 'xv'"):
+        predict_rig(model, spool, PredictOptions())
