@@ -11,13 +11,12 @@ floor (``docs/diagnosis.md``, the decision rule).
 
 Default suite: the multisine record (0.8 s at 250 Hz) clean in two seeds and
 with two hidden effects; the rig option ``command_between_samples = "linear"``
-against the simulator's trajectories; the 5 ms spool lag on the resonance
-record with the two candidates the score test ranks above it (with every
-candidate it ranks fifth; found because the rest are refitted when the
-significant ones leave the gap above the noise floor); glitches with
-``robust``. ``-m expensive``: the diagnosis with the linear option, the
-glitched record by least squares, the spool lag with every candidate, ten
-seeds of every case, and the issue's 4 s at 1 kHz records."""
+against the simulator's trajectories; glitches with ``robust``. ``-m
+expensive``: the diagnosis with the linear option, the glitched record by
+least squares, ten seeds of every case, and the issue's 4 s at 1 kHz records.
+The strong spool lag on the resonance record is in
+``test_diagnose_independent_lag.py`` (a file of its own, so that the two test
+workers share the load)."""
 
 import numpy as np
 import pytest
@@ -130,30 +129,6 @@ def test_linear_command_option_removes_the_interpolation_misfit(tmp_path):
     assert named(rep, "coulomb_friction", floor=1.2), (rep["effects"], rep["gap_after"])
     est = rep["parameters"]["coulomb_friction.mu"]
     assert abs(est["value"] - 200.0) < 5 * est["standard_error"] + 10.0
-
-
-#: Candidates of the spool-lag record: the two the score test ranks first with every
-#: candidate offered (cylinder_leakage 360, valve_leakage 18.7 against the lag's 5.2,
-#: fifth of six) and the lag; every candidate under -m expensive.
-LAG_CANDIDATES = ["cylinder_leakage", "valve_leakage", "spool_dynamics"]
-
-
-@pytest.mark.parametrize("candidates", [LAG_CANDIDATES,
-                                        pytest.param(ALL, marks=pytest.mark.expensive)],
-                         ids=["top_two_and_the_lag", "all"])
-def test_strong_spool_lag_scored_low_is_still_found(tmp_path, candidates):
-    (rep,) = diagnose_independent(tmp_path, {"spool_dynamics": ir.NOMINAL["spool_dynamics"]},
-                                  RESONANCE, candidates, SEEDS[:1])
-    first = {r["effect"]: r for r in rep["ranking"][0]}
-    # the local score test does not rank it among the two refitted first ...
-    ahead = sorted(first.values(), key=lambda r: -r["score_scaled"])[:2]
-    assert "spool_dynamics" not in [r["effect"] for r in ahead]
-    # ... the rest were refitted because those left the gap above the floor
-    assert all(r["gap_heldout"] > rep["noise_floor_gap"] for r in ahead)
-    assert first["spool_dynamics"]["refitted"]
-    assert named(rep, "spool_dynamics")
-    est = rep["parameters"]["spool_dynamics.tau"]
-    assert abs(est["value"] - 5e-3) < 5 * est["standard_error"] + 5e-4
 
 
 GLITCHES = {"P1": ((30, 3e6), (77, 3e6), (101, 3e6)), "xp": ((55, 2e-3),)}  # 150 σ, 2000 σ
