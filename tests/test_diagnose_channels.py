@@ -208,3 +208,21 @@ def test_current_model_predicts_its_record_and_refuses_a_spool_record(reports, r
     spool = _write(tmp_path / "xv.csv", record, ("t", "xv", "xp"))
     with pytest.raises(ConfigError, match=r"model.command = 'i'.*has 'xv'"):
         predict_rig(model, spool, PredictOptions())
+
+
+def test_channel_table_of_a_logger_record_with_some_channels():
+    # [channels] of a .mat/HDF5/TDMS record: a current command and one pressure is a
+    # record; the current's unit must be a current; both commands are refused
+    from hydrajax.workflows.diagnosis.data import ChannelsTable
+
+    table = ChannelsTable(i={"name": "coil", "unit": "mA"}, P2={"name": "pB", "unit": "bar"})
+    wanted = table.wanted()
+    assert sorted(wanted) == ["P2", "i"]
+    assert wanted["i"].unit == "mA"
+    for bad, problem in (({"i": {"name": "coil", "unit": "bar"}, "xp": {"name": "x"}},
+                          r"unit = 'bar': expected a unit of current \(convertible to A\)"),
+                         ({"xv": {"name": "s"}, "i": {"name": "coil"}, "xp": {"name": "x"}},
+                          "both of the command columns"),
+                         ({"i": {"name": "coil"}}, "none of the measured channels")):
+        with pytest.raises(ValueError, match=problem):
+            ChannelsTable(**bad)
