@@ -296,7 +296,8 @@ def test_held_parameters_give_the_fit_of_the_others(decay_fit):
                                rtol=1e-4)
 
 
-def test_step_limit_stops_as_max_steps_does_in_the_same_program():
+@pytest.mark.parametrize("solver", ["levenberg_marquardt", "dogleg", "bfgs"])
+def test_step_limit_stops_as_max_steps_does_in_the_same_program(solver):
     # a fit stopped by step_limit = k under a larger max_steps gives the fit with
     # max_steps = k: the same iterates, step count and "maximum number of steps"
     # result; two limits under one max_steps share one compiled program
@@ -319,7 +320,8 @@ def test_step_limit_stops_as_max_steps_does_in_the_same_program():
               FitParameter("k", "k", 0.01, 100.0, "log", "1/s", 1.0)]
     channels = [Channel("y", curve, t, y, 1e-3)]
     start = Decay(0.05, 20.0)
-    base = dict(rtol=1e-12, atol=1e-14, covariance="sigma")
+    # (a least-squares solver, and a minimiser, which optimistix treats apart)
+    base = dict(rtol=1e-12, atol=1e-14, covariance="sigma", solver=solver)
     short = fit(start, params, channels, FitSettings(max_steps=3, **base))
     assert not bool(short.converged) and int(short.num_steps) == 3
     before = _fit_jit._cached._cache_size()
@@ -329,6 +331,6 @@ def test_step_limit_stops_as_max_steps_does_in_the_same_program():
     assert int(limited[0].num_steps) == 3 and limited[0].message == short.message
     np.testing.assert_array_equal(np.asarray(limited[0].estimates), np.asarray(short.estimates))
     assert int(limited[1].num_steps) == 4
-    full = fit(start, params, channels, FitSettings(max_steps=200, **base))
+    full = fit(start, params, channels, FitSettings(max_steps=2000, **base))
     assert bool(full.converged)
     np.testing.assert_allclose(np.asarray(full.estimates), [2.0, 1.3], rtol=1e-8)

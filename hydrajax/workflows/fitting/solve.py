@@ -109,7 +109,7 @@ class FitSettings(eqx.Module):
         inner = SOLVERS[self.solver](rtol=self.rtol, atol=self.atol)
         if self.step_limit is None:
             return inner
-        return _StepLimited.of(inner, self.step_limit)
+        return _StepLimit.of(inner, self.step_limit)
 
     def compiled(self) -> FitSettings:
         """These settings with the step limit as an array (an input of the compiled
@@ -119,19 +119,16 @@ class FitSettings(eqx.Module):
         return dataclasses.replace(self, step_limit=jnp.asarray(limit, jnp.int32))
 
 
-class _StepLimited(optx.AbstractLeastSquaresSolver):
+class _StepLimit:
     """``inner``, stopped after ``limit`` steps (an array) as ``max_steps`` would stop it
-    (:attr:`FitSettings.step_limit`)."""
-
-    inner: optx.AbstractLeastSquaresSolver
-    limit: Array
-    rtol: float  # the inner solver's (its terminate decides convergence)
-    atol: float
-    norm: Callable = eqx.field(static=True)
+    (:attr:`FitSettings.step_limit`); one class per kind of solver below, because
+    optimistix treats a minimiser (BFGS) given to ``least_squares`` differently."""
 
     @classmethod
     def of(cls, inner, limit):
-        return cls(inner, jnp.asarray(limit), inner.rtol, inner.atol, inner.norm)
+        kind = (_StepLimitedMinimiser if isinstance(inner, optx.AbstractMinimiser)
+                else _StepLimitedLeastSquares)
+        return kind(inner, jnp.asarray(limit), inner.rtol, inner.atol, inner.norm)
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
         return (self.inner.init(fn, y, args, options, f_struct, aux_struct, tags),
@@ -152,6 +149,22 @@ class _StepLimited(optx.AbstractLeastSquaresSolver):
 
     def postprocess(self, fn, y, aux, args, options, state, tags, result):
         return self.inner.postprocess(fn, y, aux, args, options, state[0], tags, result)
+
+
+class _StepLimitedLeastSquares(_StepLimit, optx.AbstractLeastSquaresSolver):
+    inner: optx.AbstractLeastSquaresSolver
+    limit: Array
+    rtol: float  # the inner solver's (its terminate decides convergence)
+    atol: float
+    norm: Callable = eqx.field(static=True)
+
+
+class _StepLimitedMinimiser(_StepLimit, optx.AbstractMinimiser):
+    inner: optx.AbstractMinimiser
+    limit: Array
+    rtol: float
+    atol: float
+    norm: Callable = eqx.field(static=True)
 
 
 class FitResult(eqx.Module):
