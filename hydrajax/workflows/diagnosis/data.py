@@ -28,16 +28,14 @@ from .rig import (
     RIG_PARAMETERS,
     Rig,
 )
-from .records import COMMAND_COLUMNS as RECORD_COMMANDS
-from .records import MEASURED_COLUMNS, TimeSeries
+from .records import COMMAND_COLUMNS, COMMAND_UNITS, MEASURED_COLUMNS, TimeSeries
 
 #: A record's columns: time, the command (exactly one of them) and the measured
 #: channels (at least one of them).
 TIME_COLUMN = "t"
-COMMAND_COLUMNS = tuple(RECORD_COMMANDS)
 COLUMNS = (TIME_COLUMN,) + COMMAND_COLUMNS + MEASURED_COLUMNS
 #: The SI unit of each column.
-COLUMN_UNITS = {"t": "s", **RECORD_COMMANDS, "xp": "m", "P1": "Pa", "P2": "Pa"}
+COLUMN_UNITS = {"t": "s", **COMMAND_UNITS, "xp": "m", "P1": "Pa", "P2": "Pa"}
 #: What each column is, for messages.
 COLUMN_MEANINGS = {"t": "t [s]", "xv": "xv [m] (spool position)", "i": "i [A] (valve current)",
                    "xp": "xp [m]", "P1": "P1 [Pa]", "P2": "P2 [Pa]"}

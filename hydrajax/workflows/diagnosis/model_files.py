@@ -95,7 +95,7 @@ ModelTable = pydantic.create_model(
     # command_gain: files written before current records all hold a spool-position command
     **{key: (float, 1.0 if key == "command_gain" else ...) for key in MODEL_KEYS},
     spool_lag=(bool, False), effects=(list[StrictStr], []),
-    command=(Literal[tuple(COMMAND_COLUMNS)], "xv"))  # type: ignore[valid-type]
+    command=(Literal[COMMAND_COLUMNS], "xv"))  # type: ignore[valid-type]
 
 InitialTable = pydantic.create_model(
     "InitialTable", __base__=Strict,

@@ -34,8 +34,10 @@ CHANNEL_UNITS = ("m", "Pa", "Pa")
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
 
 
-#: The command columns a record may carry: the spool position, or the valve current.
-COMMAND_COLUMNS = {"xv": "m", "i": "A"}
+#: The command columns a record may carry, with their SI units: the spool position,
+#: or the valve current.
+COMMAND_UNITS = {"xv": "m", "i": "A"}
+COMMAND_COLUMNS = tuple(COMMAND_UNITS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +103,7 @@ class TimeSeries:
 
     @property
     def command_samples(self) -> np.ndarray:
-        """The command's samples, in :data:`COMMAND_COLUMNS` units of :attr:`command_column`."""
+        """The command's samples, in the :data:`COMMAND_UNITS` unit of :attr:`command_column`."""
         return getattr(self, self.command_column)
 
     def valid(self) -> np.ndarray:

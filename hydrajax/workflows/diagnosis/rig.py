@@ -30,11 +30,11 @@ CURRENT_GAIN = ("valve.current_gain", "command_gain", "m/A")
 #: Every calibration parameter -> plant path, unit: :data:`RIG_PARAMETERS` and
 #: :data:`CURRENT_GAIN`.
 CALIBRATION_PARAMETERS = RIG_PARAMETERS | {CURRENT_GAIN[0]: CURRENT_GAIN[1:]}
-#: Default v_s of the smoothed Coulomb law [m/s].
-#: What the model takes a record's spool command to do between samples
+#: What the model takes a record's command to do between samples
 #: (:meth:`~.records.TimeSeries.command`; the rig file's
 #: ``[options] command_between_samples``).
 COMMAND_BETWEEN_SAMPLES = ("spline", "linear")
+#: Default v_s of the smoothed Coulomb law [m/s].
 FRICTION_VELOCITY = 2e-3
 #: Default start of the Chapter 4 leakage gain k [-].
 LEAKAGE_GAIN = 0.3
