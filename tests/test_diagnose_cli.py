@@ -222,3 +222,42 @@ def test_diagnosis_with_dropouts_skipped_still_names_the_hidden_overlap(tmp_path
     assert rep["effect"] == "valve_lap"
     assert rep["dropped_rows"] == {"count": 3, "lines": [31, 91, 151]}
     assert rep["parameters"]["valve_lap.lap"]["value"] == pytest.approx(-3e-5, abs=3e-6)
+
+
+def _bench_folder(folder, extra=()):
+    folder.mkdir()
+    quantity = {"leakage_full_range.txt": "Flow (GPM)", "pressure_gain.txt": "Pressure (psi)",
+                "flow_gain.txt": "Flow (GPM)"}
+    for name in list(quantity) + list(extra):
+        rows = "".join(f"{i}m\t0.2\n" for i in range(-5, 6))
+        (folder / name).write_text(f"Current (mA) - Plot 0\t{quantity.get(name, 'Flow (GPM)')}"
+                                   f" - Plot 0\n{rows}")
+    return folder
+
+
+def test_bench_rate_and_holdout_options_refused(tmp_path, capsys):
+    folder = _bench_folder(tmp_path / "bench", ["leakage_pm5mA_period20.txt"])
+    out = str(tmp_path / "o")
+    assert main(["diagnose", str(folder), "--out", out, "--rate", "0 Hz"]) == 2
+    assert "rate 0.0: expected rows per second > 0 [Hz]" in capsys.readouterr().err
+    assert main(["diagnose", str(folder), "--out", out, "--rate", "3 m"]) == 2
+    assert "--rate '3 m': expected a quantity convertible to Hz" in capsys.readouterr().err
+    assert main(["diagnose", str(folder), "--out", out, "--holdout-curve", "period7"]) == 2
+    err = capsys.readouterr().err
+    assert "holdout curve 'period7': not among the curves" in err
+    assert "'leakage_pm5mA_period20'" in err
+
+
+def test_bench_folder_reads_every_sweep():
+    from hydrajax.workflows.diagnosis.static import read_bench_folder
+    import tempfile
+    from pathlib import Path
+    with tempfile.TemporaryDirectory() as d:
+        folder = _bench_folder(Path(d) / "bench", ["leakage_pm5mA_period20.txt",
+                                                   "notes.txt"])
+        (folder / "leakage_pm5mA_period200.txt").write_text(
+            "Current (mA) - Plot 0\tFlow (GPM) - Plot 0\n" + "1m\t0.2\n" * 30)
+        read = read_bench_folder(folder)
+        assert sorted(read) == ["flow_gain", "leakage", "leakage_pm5mA_period20",
+                                "leakage_pm5mA_period200", "pressure_gain"]
+        assert read["leakage_pm5mA_period200"].x.size == 30

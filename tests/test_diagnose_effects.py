@@ -12,7 +12,12 @@ from hydrajax.kernel import SolverSettings
 from hydrajax.systems.effect_plant import leakage_opening
 from hydrajax.systems.linear import hydraulic_natural_frequency
 from hydrajax.workflows.diagnosis import Rig
-from hydrajax.workflows.diagnosis.effects import STATIC_EFFECTS, SYSTEM_EFFECTS, system_effects
+from hydrajax.workflows.diagnosis.effects import (
+    RATE_EFFECTS,
+    STATIC_EFFECTS,
+    SYSTEM_EFFECTS,
+    system_effects,
+)
 from hydrajax.workflows.diagnosis.generator import (
     SumOfSines,
     excitation,
@@ -43,6 +48,7 @@ def test_library_names_are_the_interface():
     assert set(SYSTEM_EFFECTS) == {"valve_leakage", "valve_lap", "cylinder_leakage",
                                    "coulomb_friction", "spool_dynamics", "entrained_air"}
     assert set(STATIC_EFFECTS) == {"pilot_leakage", "null_bias", "hysteresis"}
+    assert set(RATE_EFFECTS) == {"input_lag", "flow_meter_lag", "port_capacitance"}
 
 
 @pytest.mark.parametrize("name", sorted(SYSTEM_EFFECTS))

@@ -31,6 +31,7 @@ from hydrajax.workflows.diagnosis.model_files import (
 from hydrajax.workflows.diagnosis.static import StaticBenchModel
 from hydrajax.workflows.diagnosis.time_series import plant_for
 from hydrajax.workflows.fitting import leakage as lk
+from hydrajax.workflows.fitting.bench import sweep_direction
 
 N = 60
 T = np.arange(N) / 250.0
@@ -203,7 +204,8 @@ def test_valve_model_round_trip_and_prediction(tmp_path):
     nb, h, qp = 5e-5, 4e-4, 1e-6
     path = tmp_path / "model.toml"
     write_valve_model(path, StaticBenchModel(base, nb, h, qp), 2e7, 0.025, ["hysteresis"])
-    model, supply, rated = read_valve_model(path)
+    model, supply, rated, rate = read_valve_model(path)
+    assert rate is None  # written without a sample rate: static curves
     assert (float(model.null_bias), float(model.hysteresis), float(model.pilot_leakage)) == (
         nb, h, qp)
     assert (float(supply.supply_pressure), float(supply.return_pressure), rated) == (
@@ -229,3 +231,32 @@ def test_valve_model_round_trip_and_prediction(tmp_path):
     with pytest.raises(ConfigError, match=r"model.toml: --initial-state model applies to rig "
                                           r"models only"):
         fmt.predict(path, currents, PredictOptions(initial_state="model"))
+
+
+def test_valve_model_with_a_rate_effect_simulates_the_rows_in_order(tmp_path):
+    base = lk.symmetric_model(lk.LeakageParameters(3.4e-6, 5e-4, 0.6))
+    model = StaticBenchModel(base, port_capacitance=1e-12, input_lag=0.05)
+    path = tmp_path / "model.toml"
+    write_valve_model(path, model, 2e7, 0.025, ["port_capacitance"])  # no sample rate
+    currents = tmp_path / "currents.csv"
+    x = np.r_[np.linspace(-5e-3, 5e-3, 40), np.linspace(5e-3, -5e-3, 40)]
+    currents.write_text("I [A]\n" + "".join(f"{float(v)!r}\n" for v in x))
+    fmt = format_of(path)
+    with pytest.raises(ConfigError, match=r"rate effects \['input_lag', 'port_capacitance'\]"
+                                          r".*give their sample rate with --rate HZ"):
+        fmt.predict(path, currents, PredictOptions())
+    with pytest.raises(ConfigError, match=r"--rate -5.0: expected rows per second > 0"):
+        fmt.predict(path, currents, PredictOptions(rate=-5.0))
+    pred = fmt.predict(path, currents, PredictOptions(rate=50.0))
+    assert pred.status == "rows simulated in file order at 50 Hz"
+    d = sweep_direction(x)
+    sup = hj.Supply(2e7, 0.0)
+    np.testing.assert_allclose(pred.predicted["Q_S"][0],
+                               model.internal_leakage(x, d, sup, 0.02), rtol=1e-12)
+    # the rate matters: at a tenth of it the same rows are swept ten times slower
+    slow = fmt.predict(path, currents, PredictOptions(rate=5.0)).predicted["Q_S"][0]
+    assert np.max(np.abs(slow - pred.predicted["Q_S"][0])) > 0.01 * np.max(slow)
+    # written with the diagnosed files' rate, the model file supplies it
+    write_valve_model(path, model, 2e7, 0.025, ["port_capacitance"], 50.0)
+    np.testing.assert_array_equal(fmt.predict(path, currents, PredictOptions()).predicted[
+        "Q_S"][0], pred.predicted["Q_S"][0])

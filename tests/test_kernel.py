@@ -154,7 +154,7 @@ def test_incompressible_root_iterations_do_not_grow_under_vmap(lap):
     # for some states, and under vmap those lanes ran to max_iterations (100) at
     # every right-hand-side evaluation. Along the nominal trajectory both the
     # per-state and the vmapped iteration counts stay small and agree.
-    from hydrajax.systems._monotone_root import bracketed_newton
+    from hydrajax._monotone_root import bracketed_newton
     from hydrajax.systems.incompressible import LOAD_PRESSURE_RTOL
 
     f = 75.0

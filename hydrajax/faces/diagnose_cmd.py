@@ -8,9 +8,11 @@ confirmed on a held-out segment, and iterates. Writes ``DIR/diagnosis.json``
 --input FILE --out OUT.csv`` evaluates it) and ``DIR/figures/``. Exit codes:
 0 done, 2 invalid input.
 
-A bench folder holds the static curves ``leakage_full_range.txt``,
-``pressure_gain.txt`` and ``flow_gain.txt``; the baseline is the Chapter 4
-leakage model.
+A bench folder holds the curves ``leakage_full_range.txt``,
+``pressure_gain.txt`` and ``flow_gain.txt``, and possibly more sweeps whose file
+names start with a curve kind (``leakage_pm5mA_period20.txt``); the baseline is
+the Chapter 4 leakage model, the rows are taken in file order at ``--rate``, and
+one extra sweep is held out whole for confirmation.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import numpy as np
 from ..io.errors import DataError
 from ..io.json_files import write_json
 from ..io.schema import ConfigError
-from ..units import QuantityError, to_si
+from ..units import QuantityError, factor, to_si
 from ..workflows.diagnosis import diagnose_bench_folder, diagnose_record_file
 from ..workflows.diagnosis.model_files import (
     write_rig_model,
@@ -39,7 +41,7 @@ REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_afte
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
                "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps",
                "segments", "integration_error", "warnings", "dropped_rows", "clipped", "robust",
-               "identifiability", "measured", "command")
+               "identifiability", "measured", "command", "holdout_curve", "rate")
 
 
 def register(subparsers) -> None:
@@ -61,6 +63,12 @@ def register(subparsers) -> None:
     p.add_argument("--rated-current", default="25 mA", metavar="CURRENT",
                    help="bench folder: rated current of the servovalve, with units or in A "
                         "(e.g. '25 mA'; default 25 mA)")
+    p.add_argument("--rate", default="100 Hz", metavar="RATE",
+                   help="bench folder: rows per second of the bench files, with units or in Hz "
+                        "(default 100 Hz); 'none' treats the curves as static (no rate effects)")
+    p.add_argument("--holdout-curve", default="default", metavar="NAME",
+                   help="bench folder: curve (file stem) held out whole for confirmation "
+                        "(default: the extra sweep with the most rows; 'none': no curve)")
     p.add_argument("--substeps", type=int, default=None, metavar="N",
                    help="time-series CSV: RK4 steps per sample interval in the fits (default "
                         "8; more for a coarse sampling of a fast rig)")
@@ -133,16 +141,27 @@ def _run_bench(args, names):
     ps = _quantity("--supply-pressure", args.supply_pressure, "Pa")
     dpf = _quantity("--flow-pressure-drop", args.flow_pressure_drop, "Pa")
     rated = _quantity("--rated-current", args.rated_current, "A")
-    rep = diagnose_bench_folder(args.data, ps, dpf, rated, effects=names, log=print)
+    rate = None if args.rate.strip().lower() == "none" else _quantity("--rate", args.rate, "Hz")
+    held = None if args.holdout_curve.strip().lower() == "none" else args.holdout_curve
+    rep = diagnose_bench_folder(args.data, ps, dpf, rated, effects=names, rate=rate,
+                                holdout_curve=held, log=print)
     out = Path(args.out)
     doc = _report(rep) | {"data": str(args.data)} | {
         k: rep[k] for k in ("supply_pressure", "rated_current", "flow_pressure_drop", "sigma")
     } | {"gap_unit": BENCH_GAP_UNIT, "files": rep["files"]}
     write_json(out / "diagnosis.json", doc)
-    write_valve_model(out / "model.toml", rep["models"]["final"], ps, rated, rep["effects"])
+    write_valve_model(out / "model.toml", rep["models"]["final"], ps, rated, rep["effects"],
+                      rate)
     if not args.no_figures:
         bench_figures(out / "figures", rep["curves"], rep)
     _print(rep)
+    if rep["holdout_curve"] is not None:
+        name, sigma = rep["holdout_curve"], rep["curves"][rep["holdout_curve"]].sigma
+        unit = "psi" if rep["curves"][name].kind == "pressure_gain" else "gallon/minute"
+        scale = factor(unit, "Pa" if unit == "psi" else "m^3/s")
+        print(f"held-out curve {name}: rms {rep['channel_gap_before'][name] * sigma / scale:.4g}"
+              f" -> {rep['channel_gap_after'][name] * sigma / scale:.4g} "
+              f"{'GPM' if unit == 'gallon/minute' else unit} (baseline -> final)")
     return 0
 
 

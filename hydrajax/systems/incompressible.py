@@ -13,7 +13,7 @@ from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.supply import Supply
 from ..components.saturation import saturation
 from ..components.valves.piecewise_linear import PiecewiseLinearValve
-from ._monotone_root import decreasing_root
+from .._monotone_root import decreasing_root
 from .base import AbstractSystem
 from .valve_cylinder import VELOCITY_SCALE_RATE
 

@@ -3,11 +3,13 @@
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
 from ..._checks import check, check_fields
+from ..._monotone_root import decreasing_root
 from ..supply import Supply
 from .base import CHAMBER_DIRECTION, AbstractValve
 
@@ -116,6 +118,49 @@ class LeakyServovalve(AbstractValve):
         f = self.blocked_port_ratios(x)
         # √(P_S − P_i) = √(P_S − P_R)·(1 + f_i)^-½ with P_i from (4.6)/(4.8)
         return jnp.sum(k_s * a_s * jnp.sqrt(supply.pressure_difference / (1.0 + f)), axis=-1)
+
+    # --- blocked ports behind a compliance (the port volumes of the bench) ---------------
+
+    def blocked_port_transient(self, x, supply: Supply, capacitance_per_interval, xtol=1e-3):
+        """Port pressures and supply flow along a sampled input ``x`` (shape (n,)) with
+        the control ports blocked behind a hydraulic capacitance C = V/β each.
+
+        Each port is a chamber (continuity, eqs. 2.6–2.7 with a fixed volume):
+        C dP_i/dt = K_iS a_iS √(P_S − P_i) − K_iR a_iR √(P_i − P_R), stepped once per
+        sample by the second-order backward difference (BDF2, L-stable: no ringing where
+        a wide-open port is far faster than a sample): the new P_i is the root in
+        [P_R, P_S] of the decreasing
+        g(P) = Q_iS(P) − Q_iR(P) − (C/Δt)(3P/2 − 2P_i,n−1 + P_i,n−2/2), with
+        ``capacitance_per_interval`` = C/Δt [m³/(s·Pa)]. The ports start at rest at the
+        steady pressures of the first sample (eqs. 4.6, 4.8); with C = 0 every sample
+        is at its steady pressures, the closed forms of eqs. (4.6)–(4.12).
+
+        Returns ``(pressures, supply_flow)``: P_1, P_2 of shape (n, 2) [Pa] and
+        Q_S = Q_1S + Q_2S of shape (n,) [m³/s]. Square-root land law only
+        (``transition_pressure`` is ignored, as in the closed forms)."""
+        k_s, k_r = self.land_coefficients()
+        c = jnp.asarray(capacitance_per_interval, float)
+        ps, pr = supply.supply_pressure, supply.return_pressure
+
+        def step(carry, xi):
+            p1, p2 = carry  # P at the last two samples
+            a_s, a_r = self.land_openings(xi)
+            history = 2.0 * p1 - 0.5 * p2
+
+            def port(ks, kr, s, r, h, guess):
+                def g(p):
+                    return (ks * s * jnp.sqrt(jnp.maximum(ps - p, 0.0))
+                            - kr * r * jnp.sqrt(jnp.maximum(p - pr, 0.0)) - c * (1.5 * p - h))
+                return decreasing_root(g, pr, ps, xtol, guess=guess)
+
+            p = jax.vmap(port)(k_s, k_r, a_s, a_r, history, p1)
+            q = jnp.sum(k_s * a_s * jnp.sqrt(jnp.maximum(ps - p, 0.0)))
+            return (p, p1), (p, q)
+
+        x = jnp.asarray(x, float)
+        rest = self.blocked_port_pressures(x[0], supply)
+        _, (p, q) = jax.lax.scan(step, (rest, rest), x)
+        return p, q
 
 
 def symmetric_leakage_shape(x, null_opening, leakage_gain):

@@ -113,20 +113,32 @@ class RigModelFile(Strict):
 
 
 class StaticEffectsTable(Strict):
-    """``[effects]`` of a valve model: x_b [A], h [A], Q_p [m³/s] and the effects added."""
+    """``[effects]`` of a valve model: x_b [A], h [A], Q_p [m³/s], τ_i [s], τ_Q [s],
+    C [m³/Pa] and the effects added."""
 
-    null_bias: float = 0.0
-    hysteresis: float = 0.0
-    pilot_leakage: float = 0.0
+    null_bias: Quantity("A") = 0.0
+    hysteresis: Quantity("A") = 0.0
+    pilot_leakage: Quantity("m^3/s") = 0.0
+    input_lag: Quantity("s", ge=0) = 0.0
+    flow_meter_lag: Quantity("s", ge=0) = 0.0
+    port_capacitance: Quantity("m^3/Pa", ge=0) = 0.0
     added: list[StrictStr] = []
+
+    @property
+    def rate_effects(self) -> list[str]:
+        """The rate effects that are on (they need the rows' sample rate)."""
+        return [f for f in ("input_lag", "flow_meter_lag", "port_capacitance")
+                if getattr(self, f) != 0.0]
 
 
 class ConditionsTable(Strict):
-    """``[conditions]`` of a valve model."""
+    """``[conditions]`` of a valve model; ``sample_rate``: rows per second of the
+    diagnosed bench files (absent: static curves)."""
 
     supply_pressure: Quantity("Pa", gt=0)
     return_pressure: Quantity("Pa", ge=0) = 0.0
     rated_current: Quantity("A", gt=0)
+    sample_rate: Quantity("Hz", gt=0) | None = None
 
 
 class ValveModelFile(Strict):
@@ -230,46 +242,65 @@ def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
 
 
 def write_valve_model(path, model: StaticBenchModel, supply_pressure: float,
-                      rated_current: float, effects) -> None:
+                      rated_current: float, effects, sample_rate: float | None = None) -> None:
     """Write the augmented bench ``model`` with the names of the ``effects`` added
-    (:data:`VALVE_FORMAT`); ``supply_pressure`` [Pa], ``rated_current`` [A]."""
+    (:data:`VALVE_FORMAT`); ``supply_pressure`` [Pa], ``rated_current`` [A],
+    ``sample_rate`` [Hz] of the diagnosed files (``None``: static curves)."""
     valve = model.test.valve
+    conditions = {"supply_pressure": float(supply_pressure), "return_pressure": 0.0,
+                  "rated_current": float(rated_current)}
+    if sample_rate is not None:
+        conditions["sample_rate"] = float(sample_rate)
     data = {
         "format": VALVE_FORMAT,
         "valve": LeakyServovalveTable.of(valve),
         "effects": {f: float(getattr(model, f)) for f in StaticEffectsTable.model_fields
                     if f != "added"} | {"added": list(effects)},
-        "conditions": {"supply_pressure": float(supply_pressure), "return_pressure": 0.0,
-                       "rated_current": float(rated_current)},
+        "conditions": conditions,
     }
     write_toml(path, data, "Augmented servovalve model written by `hydrajax diagnose` (Chapter "
                            "4 leakage\nmodel plus the effects found). SI units; the valve input "
                            "is the current [A].")
 
 
-def read_valve_model(path) -> tuple[StaticBenchModel, Supply, float]:
-    """(bench model, supply of the leakage and pressure tests, rated current [A])."""
+def read_valve_model(path) -> tuple[StaticBenchModel, Supply, float, float | None]:
+    """(bench model, supply of the leakage and pressure tests, rated current [A],
+    sample rate of the diagnosed files [Hz] or ``None``)."""
     f = load(ValveModelFile, path)
     valve = f.valve.build()
     effects = f.effects.model_dump(exclude={"added"})
     c = f.conditions
     return (StaticBenchModel(ValveTestModel(valve), **effects),
-            Supply(c.supply_pressure, c.return_pressure), c.rated_current)
+            Supply(c.supply_pressure, c.return_pressure), c.rated_current, c.sample_rate)
 
 
 def predict_valve(model_path, input_path, options: PredictOptions) -> Prediction:
     """Q_S and P_L of a valve model at the currents of ``input_path`` (a bench export
     or a CSV with a current column, :func:`~hydrajax.io.tables.read_quantity_column`);
-    the sweep direction of each row comes from the file order."""
-    model, supply, _ = read_valve_model(model_path)
+    the sweep direction of each row comes from the file order.
+
+    With a sample rate (``--rate``, else the model file's) the rows are simulated in
+    file order at that rate, starting at rest at the first row; a model with a rate
+    effect (a lag, the port capacitance) needs one."""
+    model, supply, _, file_rate = read_valve_model(model_path)
     if options.initial_state != "data":
         raise ConfigError(f"{model_path}: --initial-state {options.initial_state} applies to "
                           "rig models only (this is a static valve model)")
+    if options.rate is not None and not (np.isfinite(options.rate) and options.rate > 0):
+        raise ConfigError(f"--rate {options.rate}: expected rows per second > 0 [Hz]")
+    rate = options.rate if options.rate is not None else file_rate
+    on = load(ValveModelFile, model_path).effects.rate_effects
+    if on and rate is None:
+        raise ConfigError(f"{model_path}: the model has rate effects {on}, so the rows of "
+                          f"{input_path} are simulated in file order: give their sample rate "
+                          "with --rate HZ")
     header, rows, x = read_quantity_column(input_path, "current", options.column)
     d = sweep_direction(x)
+    dt = None if rate is None else 1.0 / rate
+    status = "" if rate is None else f"rows simulated in file order at {rate:g} Hz"
     return Prediction(header, rows, {
-        "Q_S": (np.asarray(model.internal_leakage(x, d, supply)), "m^3/s"),
-        "P_L": (np.asarray(model.load_pressure(x, d, supply)), "Pa")})
+        "Q_S": (np.asarray(model.internal_leakage(x, d, supply, dt)), "m^3/s"),
+        "P_L": (np.asarray(model.load_pressure(x, d, supply, dt)), "Pa")}, status)
 
 
 RIG_MODEL = register_format(ModelFormat(RIG_FORMAT, WRITTEN_BY, predict_rig))

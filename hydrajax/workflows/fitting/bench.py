@@ -38,33 +38,36 @@ class AbstractSweptBenchModel(eqx.Module):
     """A model of the static bench tests whose curves depend on the sweep direction.
 
     ``direction`` is +1 where the input is being swept up, −1 down, 0 at turning
-    points (:func:`sweep_direction`), one per point of ``x``."""
+    points (:func:`sweep_direction`), one per point of ``x``. ``sample_interval``
+    [s] is the time between rows of a curve recorded at a known rate (``None``: no
+    time base); a model with dynamics simulates such a curve in file order."""
 
     @abc.abstractmethod
-    def internal_leakage(self, x, direction, supply: Supply):
+    def internal_leakage(self, x, direction, supply: Supply, sample_interval=None):
         """Q_S(x) with blocked control ports [m³/s]."""
 
     @abc.abstractmethod
-    def load_pressure(self, x, direction, supply: Supply):
+    def load_pressure(self, x, direction, supply: Supply, sample_interval=None):
         """P_L(x) = P_1 − P_2 with blocked control ports [Pa]."""
 
     @abc.abstractmethod
-    def control_flow(self, x, direction, pressure_drop):
+    def control_flow(self, x, direction, pressure_drop, sample_interval=None):
         """No-load control flow Q_L(x) [m³/s] at the valve drop ``pressure_drop`` [Pa]."""
 
 
 class _DirectionFree(AbstractSweptBenchModel):
-    """A :class:`ValveTestModel` seen as a swept model: the direction does not matter."""
+    """A :class:`ValveTestModel` seen as a swept model: neither the direction nor the
+    time base matters."""
 
     test: ValveTestModel
 
-    def internal_leakage(self, x, direction, supply):
+    def internal_leakage(self, x, direction, supply, sample_interval=None):
         return self.test.internal_leakage(x, supply)
 
-    def load_pressure(self, x, direction, supply):
+    def load_pressure(self, x, direction, supply, sample_interval=None):
         return self.test.load_pressure(x, supply)
 
-    def control_flow(self, x, direction, pressure_drop):
+    def control_flow(self, x, direction, pressure_drop, sample_interval=None):
         return self.test.control_flow(x, pressure_drop)
 
 
@@ -77,18 +80,18 @@ def as_swept_model(model) -> AbstractSweptBenchModel:
 
 
 def _predict_internal_leakage(model, inputs):
-    x, direction, supply = inputs
-    return as_swept_model(model).internal_leakage(x, direction, supply)
+    x, direction, supply, dt = inputs
+    return as_swept_model(model).internal_leakage(x, direction, supply, dt)
 
 
 def _predict_load_pressure(model, inputs):
-    x, direction, supply = inputs
-    return as_swept_model(model).load_pressure(x, direction, supply)
+    x, direction, supply, dt = inputs
+    return as_swept_model(model).load_pressure(x, direction, supply, dt)
 
 
 def _predict_control_flow(model, inputs):
-    x, direction, pressure_drop, sign = inputs
-    return sign * as_swept_model(model).control_flow(x, direction, pressure_drop)
+    x, direction, pressure_drop, sign, dt = inputs
+    return sign * as_swept_model(model).control_flow(x, direction, pressure_drop, dt)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +107,8 @@ class BenchCurveData:
             ΔP_V (flow gain) [Pa].
         sign: bench sign convention of ``y`` (±1).
         name: channel name (default: ``kind``).
+        sample_interval: time between rows [s] where the rows were logged at a known
+            rate, else ``None`` (the rows are then points of a static curve).
     """
 
     kind: str
@@ -113,6 +118,7 @@ class BenchCurveData:
     pressure_difference: float
     sign: float = 1.0
     name: str = ""
+    sample_interval: float | None = None
 
     def __post_init__(self):
         if self.kind not in CURVE_KINDS:
@@ -122,6 +128,9 @@ class BenchCurveData:
             raise ParameterError(f"BenchCurveData(sign={self.sign}): expected +1 or -1")
         if not self.name:
             object.__setattr__(self, "name", self.kind)
+        if self.sample_interval is not None and not self.sample_interval > 0:
+            raise ParameterError(f"BenchCurveData(sample_interval={self.sample_interval}): "
+                                 "expected a time between rows > 0 [s], or None")
 
     @property
     def unit(self):
@@ -140,15 +149,16 @@ class BenchCurveData:
         :class:`AbstractSweptBenchModel`, which is also given the sweep direction."""
         x = jnp.asarray(self.x, float)
         d = jnp.asarray(self.direction, float)
+        dt = self.sample_interval
         if self.kind == "flow_gain":
             inputs = (x, d, jnp.asarray(self.pressure_difference, float),
-                      jnp.asarray(self.sign, float))
+                      jnp.asarray(self.sign, float), dt)
             return Channel(self.name, _predict_control_flow, inputs, self.y, self.sigma,
                            weight, self.unit)
         supply = Supply(float(self.pressure_difference), 0.0)
         predict = (_predict_internal_leakage if self.kind == "leakage"
                    else _predict_load_pressure)
-        return Channel(self.name, predict, (x, d, supply), self.sign * np.asarray(self.y),
+        return Channel(self.name, predict, (x, d, supply, dt), self.sign * np.asarray(self.y),
                        self.sigma, weight, self.unit)
 
     def predict(self, model):
@@ -157,12 +167,13 @@ class BenchCurveData:
         m = as_swept_model(model)
         x = jnp.asarray(self.x, float)
         d = jnp.asarray(self.direction, float)
+        dt = self.sample_interval
         if self.kind == "flow_gain":
-            return self.sign * m.control_flow(x, d, self.pressure_difference)
+            return self.sign * m.control_flow(x, d, self.pressure_difference, dt)
         supply = Supply(float(self.pressure_difference), 0.0)
         if self.kind == "leakage":
-            return self.sign * m.internal_leakage(x, d, supply)
-        return self.sign * m.load_pressure(x, d, supply)
+            return self.sign * m.internal_leakage(x, d, supply, dt)
+        return self.sign * m.load_pressure(x, d, supply, dt)
 
 
 def closed_form_from_curves(curves: dict, rated_input: float):

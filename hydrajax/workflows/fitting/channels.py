@@ -142,6 +142,17 @@ class ValveTestModel(eqx.Module):
         p = _pointwise(lambda xi, si: self.valve.blocked_load_pressure(xi, si), x, supply)
         return p + sum((t.load_pressure(x, supply) for t in self.terms), jnp.zeros_like(x))
 
+    def blocked_port_transient(self, x, supply: Supply, capacitance_per_interval):
+        """(Q_S, P_L) along the samples ``x`` (file order) with the blocked ports behind a
+        capacitance C each (``capacitance_per_interval`` = C/Δt [m³/(s·Pa)]), the
+        valve's :meth:`~hydrajax.LeakyServovalve.blocked_port_transient` plus the terms."""
+        x = jnp.asarray(x, float)
+        p, q = self.valve.blocked_port_transient(x, supply, capacitance_per_interval)
+        q = q + sum((t.internal_leakage(x, supply) for t in self.terms), jnp.zeros_like(x))
+        pl = p[:, 0] - p[:, 1] + sum((t.load_pressure(x, supply) for t in self.terms),
+                                     jnp.zeros_like(x))
+        return q, pl
+
     def control_flow(self, x, pressure_drop):
         """No-load control flow Q_L = (Q_1 + Q_2)/2 [m³/s] of the flow-gain test.
 

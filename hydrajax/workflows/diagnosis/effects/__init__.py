@@ -4,7 +4,8 @@ Each module's ``make(...)`` returns an effect-search
 :class:`~hydrajax.workflows.effect_search.Effect` that declares its
 parameters, their "off" value (the exact baseline), bounds and scaling.
 System effects take the :class:`~hydrajax.workflows.diagnosis.rig.Rig`;
-static-curve effects take a data scale.
+static-curve effects take a data scale; the rate effects of bench curves with a time
+base also take the sample interval.
 """
 
 from ...effect_search import Effect as Effect, EffectParameter as EffectParameter
@@ -12,9 +13,12 @@ from . import (
     coulomb_friction,
     cylinder_leakage,
     entrained_air,
+    flow_meter_lag,
     hysteresis,
+    input_lag,
     null_bias,
     pilot_leakage,
+    port_capacitance,
     spool_dynamics,
     valve_lap,
     valve_leakage,
@@ -33,6 +37,13 @@ STATIC_EFFECTS = {
     "pilot_leakage": pilot_leakage.make,
     "null_bias": null_bias.make,
     "hysteresis": hysteresis.make,
+}
+
+#: Effects of bench curves logged at a known rate (rows in time order).
+RATE_EFFECTS = {
+    "input_lag": input_lag.make,
+    "flow_meter_lag": flow_meter_lag.make,
+    "port_capacitance": port_capacitance.make,
 }
 
 
