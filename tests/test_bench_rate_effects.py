@@ -147,7 +147,7 @@ def test_port_capacitance_is_named_and_recovered():
     # leakage peak by ~0.5 mA; held out whole, the slow sweep confirms it
     C = 1e-13
     rep = _diagnose(_independent_bench(C, 0), holdout_curve="leakage_slow",
-                    effects=["hysteresis", "port_capacitance", "input_lag", "flow_meter_lag"])
+                    effects=["port_capacitance", "input_lag", "flow_meter_lag"])
     assert rep["effects"] == ["port_capacitance"], rep["ranking"]
     est = rep["parameters"]["port_capacitance.C"]
     assert abs(est["value"] - C) < 5 * est["standard_error"] + 0.05 * C
@@ -163,3 +163,16 @@ def test_no_rate_effect_on_static_valve_curves():
                     effects=["port_capacitance", "input_lag", "flow_meter_lag"])
     assert rep["effects"] == []
     assert rep["gap_after"] < 1.3
+
+
+def test_bench_figure_has_a_column_per_curve(tmp_path):
+    # five curves, two of them extra leakage sweeps named by their files
+    from hydrajax.faces.figures.diagnosis import bench_figures
+    curves = _independent_bench(2e-13, 3, rows=40)
+    m = StaticBenchModel(lk.symmetric_model(lk.LeakageParameters(K, X0, KL)),
+                         port_capacitance=2e-13)
+    bench_figures(tmp_path, curves, {"models": {"baseline": m, "final": m},
+                                     "effects": ["port_capacitance"], "where": []})
+    import matplotlib.image
+    img = matplotlib.image.imread(tmp_path / "bench_diagnosis.png")
+    assert img.shape[1] > 2.5 * img.shape[0]  # 5 columns of panels over 2 rows

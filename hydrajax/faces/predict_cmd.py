@@ -7,7 +7,9 @@ predicted quantity as ``<quantity>_predicted [<SI unit>]``. A fitted servovalve
 takes the currents of a bench export or of a CSV whose header names the unit
 (``I [A]``, ``Current (mA)``; ``--column`` picks one) and adds
 ``Q_S_predicted [m^3/s]`` (internal leakage) and ``P_L_predicted [Pa]`` (load
-pressure), ports blocked, at the model's supply pressure. A fitted actuator
+pressure), ports blocked, at the model's supply pressure; a diagnosed valve
+model with a rate effect simulates the rows in file order at ``--rate`` (or the
+rate of the files it was diagnosed on). A fitted actuator
 takes a CSV with columns ``k`` and ``u`` and adds ``p_predicted [output unit]``,
 simulated from rest at the first row. Exit codes: 0 done, 2 invalid model file,
 input or option.
@@ -42,7 +44,8 @@ def register(subparsers) -> None:
                         "rows (data, default) or from the state fitted to the diagnosed record "
                         "(model, to reproduce the diagnosis on that record)")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
-                   help="time-series model: sample rate [Hz] of an input without a time column")
+                   help="sample rate [Hz] of an input without a time column (a time-series "
+                        "model, or a diagnosed valve model whose rows are simulated in order)")
     p.set_defaults(func=run_predict)
 
 

@@ -82,12 +82,13 @@ def where_figure(folder: Path, rep) -> None:
 
 def bench_figures(folder: Path, curves: dict, rep) -> None:
     """``bench_diagnosis.png`` and ``where.png`` of a static diagnosis ``rep`` of
-    ``curves`` (:class:`~hydrajax.workflows.fitting.bench.BenchCurveData` by kind)."""
+    ``curves`` (:class:`~hydrajax.workflows.fitting.bench.BenchCurveData` by name), one
+    column per curve: the whole curve above, the zoom on null below."""
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    fig, axes = plt.subplots(2, len(curves), figsize=(5 * len(curves), 8), squeeze=False)
     for j, (name, c) in enumerate(curves.items()):
-        f, u = BENCH_UNITS[name]
+        f, u = BENCH_UNITS[c.kind]
         b = np.asarray(c.predict(rep["models"]["baseline"]))
         a = np.asarray(c.predict(rep["models"]["final"]))
         step = max(1, c.x.size // 4000)
