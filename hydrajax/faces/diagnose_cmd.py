@@ -25,7 +25,7 @@ import numpy as np
 from ..io.errors import DataError
 from ..io.json_files import write_json
 from ..io.schema import ConfigError
-from ..units import QuantityError, factor, to_si
+from ..units import QuantityError, to_si
 from ..workflows.diagnosis import diagnose_bench_folder, diagnose_record_file
 from ..workflows.diagnosis.model_files import (
     write_rig_model,
@@ -33,7 +33,7 @@ from ..workflows.diagnosis.model_files import (
 )
 from ..workflows.diagnosis.static import GAP_UNIT as BENCH_GAP_UNIT
 from ..workflows.diagnosis.time_series import GAP_UNIT as SERIES_GAP_UNIT
-from .figures.diagnosis import bench_figures, time_series_figures
+from .figures.diagnosis import BENCH_UNITS, bench_figures, time_series_figures
 
 #: Report entries written to ``diagnosis.json``, in this order.
 REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_after",
@@ -156,12 +156,12 @@ def _run_bench(args, names):
         bench_figures(out / "figures", rep["curves"], rep)
     _print(rep)
     if rep["holdout_curve"] is not None:
-        name, sigma = rep["holdout_curve"], rep["curves"][rep["holdout_curve"]].sigma
-        unit = "psi" if rep["curves"][name].kind == "pressure_gain" else "gallon/minute"
-        scale = factor(unit, "Pa" if unit == "psi" else "m^3/s")
-        print(f"held-out curve {name}: rms {rep['channel_gap_before'][name] * sigma / scale:.4g}"
-              f" -> {rep['channel_gap_after'][name] * sigma / scale:.4g} "
-              f"{'GPM' if unit == 'gallon/minute' else unit} (baseline -> final)")
+        name = rep["holdout_curve"]
+        curve = rep["curves"][name]
+        f, unit = BENCH_UNITS[curve.kind]
+        print(f"held-out curve {name}: rms {rep['channel_gap_before'][name] * curve.sigma * f:.4g}"
+              f" -> {rep['channel_gap_after'][name] * curve.sigma * f:.4g} {unit} "
+              "(baseline -> final)")
     return 0
 
 

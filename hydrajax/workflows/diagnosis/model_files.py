@@ -39,7 +39,7 @@ from ..fitting.bench import sweep_direction
 from ..fitting.servovalve_bench import LeakyServovalveTable
 from .data import CylinderTable, FitNames, LoadTable, OptionsTable, SupplyTable, ValveTable
 from .data import read_time_series
-from .effects import SYSTEM_EFFECTS, system_effects
+from .effects import RATE_EFFECTS, SYSTEM_EFFECTS, system_effects
 from .records import (
     CHANNEL_UNITS,
     CHANNELS,
@@ -123,12 +123,6 @@ class StaticEffectsTable(Strict):
     flow_meter_lag: Quantity("s", ge=0) = 0.0
     port_capacitance: Quantity("m^3/Pa", ge=0) = 0.0
     added: list[StrictStr] = []
-
-    @property
-    def rate_effects(self) -> list[str]:
-        """The rate effects that are on (they need the rows' sample rate)."""
-        return [f for f in ("input_lag", "flow_meter_lag", "port_capacitance")
-                if getattr(self, f) != 0.0]
 
 
 class ConditionsTable(Strict):
@@ -289,7 +283,7 @@ def predict_valve(model_path, input_path, options: PredictOptions) -> Prediction
     if options.rate is not None and not (np.isfinite(options.rate) and options.rate > 0):
         raise ConfigError(f"--rate {options.rate}: expected rows per second > 0 [Hz]")
     rate = options.rate if options.rate is not None else file_rate
-    on = load(ValveModelFile, model_path).effects.rate_effects
+    on = [name for name in RATE_EFFECTS if float(getattr(model, name)) != 0.0]
     if on and rate is None:
         raise ConfigError(f"{model_path}: the model has rate effects {on}, so the rows of "
                           f"{input_path} are simulated in file order: give their sample rate "

@@ -305,7 +305,7 @@ def diagnose_bench_folder(folder, supply_pressure: float, flow_pressure_drop: fl
     dt = None if rate is None else 1.0 / rate
     curves = {}
     for name, c in read.items():
-        kind = name if name in BENCH_FILES else curve_kind(Path(c.path).name)
+        kind = curve_kind(name)
         curves[name] = BenchCurveData(
             kind, c.x, c.y, BENCH_SIGMA[kind],
             flow_pressure_drop if kind == "flow_gain" else supply_pressure,
