@@ -6,12 +6,13 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array
 
-from ..systems.base import AbstractSystem
+from ..systems.base import (
+    DEFAULT_PRESSURE_MARGIN_FRACTION as DEFAULT_PRESSURE_MARGIN_FRACTION,
+    AbstractSystem,
+)
 from .solver import SolverSettings
 from .status import Status
 
-#: Default pressure margin as a fraction of P_S − P_R (see ``simulate``).
-DEFAULT_PRESSURE_MARGIN_FRACTION = 0.1
 
 
 class SimulationResult(eqx.Module):
@@ -87,7 +88,8 @@ def simulate(system: AbstractSystem, ts, settings: SolverSettings, *, t0=0.0,
     Never raises on a failed solve (``throw=False``): the outcome is
     ``result.status``. The solve stops early — and says why — when the piston
     leaves the stroke, a chamber pressure leaves [P_R − margin, P_S + margin]
-    (``pressure_margin`` [Pa], default 0.1·(P_S − P_R)), or a state becomes
+    (``pressure_margin`` [Pa], default ``system.default_pressure_margin()``:
+    0.1·(P_S − P_R), or 0.1 × a circuit's rated pressure), or a state becomes
     non-finite. States are integrated scaled by ``system.state_scale()``.
 
     Batches: ``jax.vmap(lambda s: simulate(s, ts, settings))(stack(systems))``,
@@ -121,9 +123,7 @@ def _simulate(system, ts, settings, *, t0, pressure_margin, adjoint):
     ts = jnp.asarray(ts, float)
     scale = system.state_scale()
     if pressure_margin is None:
-        supply = getattr(system, "supply", None)
-        pressure_margin = (DEFAULT_PRESSURE_MARGIN_FRACTION * supply.pressure_difference
-                           if supply is not None else jnp.inf)
+        pressure_margin = system.default_pressure_margin()
 
     def field(t, z, args):
         return system.vector_field(t, z * scale) / scale

@@ -1,6 +1,7 @@
 """Systems: components assembled into right-hand sides, plus derived quantities."""
 
 from .base import AbstractPlantWrapper as AbstractPlantWrapper, AbstractSystem as AbstractSystem
+from .circuit import Circuit as Circuit, CircuitError as CircuitError
 from .incompressible import IncompressibleSystem as IncompressibleSystem
 from .linear import (
     hydraulic_damping_ratio as hydraulic_damping_ratio,

@@ -3,6 +3,11 @@
 import abc
 
 import equinox as eqx
+import jax.numpy as jnp
+
+#: Default pressure margin as a fraction of the system's pressure range
+#: (P_S − P_R, or a circuit's rated pressure); see ``default_pressure_margin``.
+DEFAULT_PRESSURE_MARGIN_FRACTION = 0.1
 
 
 class AbstractSystem(eqx.Module):
@@ -49,6 +54,15 @@ class AbstractSystem(eqx.Module):
     @abc.abstractmethod
     def pressure_out_of_range(self, y, margin):
         """True where a chamber pressure has left [P_R − margin, P_S + margin]."""
+
+    def default_pressure_margin(self):
+        """The kernel's pressure margin when the caller gives none [Pa]:
+        0.1·(P_S − P_R) of the system's ``supply``, or no margin check (∞) for
+        a system without one."""
+        supply = getattr(self, "supply", None)
+        if supply is None:
+            return jnp.inf
+        return DEFAULT_PRESSURE_MARGIN_FRACTION * supply.pressure_difference
 
 
 class AbstractPlantWrapper(AbstractSystem):

@@ -38,7 +38,8 @@ class DoubleActingCylinder(eqx.Module):
         areas: (A_1, A_2) piston areas [m²].
         volumes: (V_10, V_20) chamber volumes at mid-stroke [m³].
         stroke: S, total piston stroke [m]; ends at x_p = ±S/2.
-        bulk_modulus: β [Pa].
+        bulk_modulus: β [Pa]; ``None`` for a cylinder inside a circuit, where the
+            fluid of the chamber nodes gives β (one source for it).
         leakage_coefficient: R_ip, cross-piston leakage [m³/(s·Pa)].
         coulomb_friction: μ [N].
         viscous_friction: b_f [N·s/m].
@@ -49,7 +50,7 @@ class DoubleActingCylinder(eqx.Module):
     areas: ArrayLike = eqx.field(converter=jnp.asarray)
     volumes: ArrayLike = eqx.field(converter=jnp.asarray)
     stroke: ArrayLike
-    bulk_modulus: ArrayLike
+    bulk_modulus: ArrayLike | None = None
     leakage_coefficient: ArrayLike = 0.0
     coulomb_friction: ArrayLike = 0.0
     viscous_friction: ArrayLike = 0.0
@@ -63,7 +64,8 @@ class DoubleActingCylinder(eqx.Module):
     }
 
     def __check_init__(self):
-        check_fields(self, positive=("areas", "volumes", "stroke", "bulk_modulus"),
+        given_beta = ("bulk_modulus",) if self.bulk_modulus is not None else ()
+        check_fields(self, positive=("areas", "volumes", "stroke") + given_beta,
                      nonnegative=("leakage_coefficient", "coulomb_friction",
                                   "viscous_friction", "friction_velocity"),
                      pairs=("areas", "volumes"), pair_order="(chamber 1, chamber 2)")
@@ -90,10 +92,20 @@ class DoubleActingCylinder(eqx.Module):
             return self.volumes
         return self.volumes + CHAMBER_DIRECTION * self.areas * x
 
+    def chamber_outflows(self, v, pressures):
+        """Flow leaving each chamber's fluid other than through its port [m³/s]:
+        the swept volume d_i A_i ẋ_p plus the cross-port leak d_i R_ip (P_1 − P_2),
+        the terms of continuity (2.7) that belong to the cylinder."""
+        leak = self.leakage_coefficient * (pressures[0] - pressures[1])
+        return CHAMBER_DIRECTION * (self.areas * v + leak)
+
     def pressure_rates(self, x, v, pressures, inflows):
         """(Ṗ_1, Ṗ_2) [Pa/s] from continuity (2.7) given valve inflows q_i [m³/s]."""
-        leak = self.leakage_coefficient * (pressures[0] - pressures[1])
-        net = inflows - CHAMBER_DIRECTION * (self.areas * v + leak)
+        if self.bulk_modulus is None:
+            raise ValueError("DoubleActingCylinder(bulk_modulus=None): the chamber pressure "
+                             "rates need β [Pa]; give bulk_modulus, or use the cylinder "
+                             "in a circuit, where the chamber nodes' fluid gives it")
+        net = inflows - self.chamber_outflows(v, pressures)
         return self.bulk_modulus / self.chamber_volumes(x) * net
 
     def hydraulic_force(self, pressures):

@@ -51,11 +51,17 @@ class AbstractValve(eqx.Module):
 
         Q_S[i] flows from the supply into chamber i, Q_R[i] from chamber i to return
         (negative values are flow reversal)."""
+        return self.land_flows_between(x, pressures, supply.supply_pressure,
+                                       supply.return_pressure)
+
+    def land_flows_between(self, x, pressures, supply_pressure, return_pressure):
+        """:meth:`land_flows` with the pressures at the valve's P and T ports given
+        directly [Pa] (in a circuit they are node pressures, not constants)."""
         k_s, k_r = self.land_coefficients()
         a_s, a_r = self.land_openings(x)
         pt = self.transition_pressure
-        q_s = k_s * orifice_pressure_factor(supply.supply_pressure - pressures, pt) * a_s
-        q_r = k_r * orifice_pressure_factor(pressures - supply.return_pressure, pt) * a_r
+        q_s = k_s * orifice_pressure_factor(supply_pressure - pressures, pt) * a_s
+        q_r = k_r * orifice_pressure_factor(pressures - return_pressure, pt) * a_r
         return q_s, q_r
 
     def chamber_inflows(self, x, pressures, supply: Supply):

@@ -1,0 +1,87 @@
+"""Abstract circuit element: what an element between hydraulic nodes must say.
+
+A circuit (``hydrajax.systems.Circuit``) is a set of nodes — lumped volumes of
+fluid whose pressures are states, or fixed-pressure sources — and elements
+connected to them by *ports*. Each element says, at time t, given the pressures
+at its ports and its own internal states z:
+
+* the flow it delivers into the node at each port [m³/s] (``rates``; negative
+  where it takes fluid out), and dz/dt;
+* the volume of fluid it holds in each port's node [m³] (``port_volumes``: a
+  cylinder chamber, the end half of a line segment), which the node adds to its
+  own volume; and
+* an extra compliance dV/dP [m³/Pa] at each port (``port_compliances``: a gas
+  accumulator), which the node adds to V/β.
+
+Node i then obeys continuity (thesis eq. 2.7, generalised to any number of
+connections):
+
+    (V_i/β_i(P_i) + C_i(P_i)) dP_i/dt = Σ_elements q_into_i.
+
+The sign convention is the same for every element: positive flow enters the
+node. Every element is a final ``eqx.Module``; its parameters are leaves, so a
+sweep axis, a sensitivity or a fit can address them by path
+(``elements["relief"].cracking_pressure``).
+"""
+
+import abc
+from typing import ClassVar
+
+import equinox as eqx
+import jax.numpy as jnp
+
+
+class AbstractElement(eqx.Module):
+    """An element connected to circuit nodes by named ports.
+
+    Subclasses declare ``port_roles`` (what each port is, e.g. ``("P", "T",
+    "A", "B")``) and a static ``ports`` field naming the node each port connects
+    to, in the same order."""
+
+    #: What each port is, in the order of ``ports``.
+    port_roles: ClassVar[tuple[str, ...]]
+    #: The node each port connects to (static: the circuit's structure).
+    ports: eqx.AbstractVar[tuple[str, ...]]
+
+    @property
+    def internal_state_names(self) -> tuple[str, ...]:
+        """Names of the element's own states (none unless overridden)."""
+        return ()
+
+    @property
+    def internal_state_units(self) -> tuple[str, ...]:
+        return ()
+
+    def initial_internal_state(self, pressures):
+        """z(t0) in SI units, shape (len(internal_state_names),), given the
+        initial pressures at the element's ports [Pa]."""
+        return jnp.zeros((0,))
+
+    def internal_scale(self, pressure_scale):
+        """Characteristic magnitude of each internal state (for the kernel's
+        scaled integration); ``pressure_scale`` is the circuit's rated pressure."""
+        return jnp.zeros((0,))
+
+    @abc.abstractmethod
+    def rates(self, t, pressures, z):
+        """(q, dz/dt): flow into the node at each port [m³/s], shape (n_ports,),
+        and the internal state rates."""
+
+    def port_volumes(self, z):
+        """Fluid volume the element holds in each port's node [m³]."""
+        return jnp.zeros((len(self.port_roles),))
+
+    def port_compliances(self, pressures):
+        """Extra compliance dV/dP at each port's node [m³/Pa]."""
+        return jnp.zeros((len(self.port_roles),))
+
+    def outputs(self, t, pressures, z) -> dict:
+        """Derived quantities of this element (dict of scalars, SI)."""
+        return {}
+
+    output_units: ClassVar[dict] = {}
+
+    def out_of_range(self, z):
+        """True where an internal state has left its physical range (a piston
+        past its end stop); never, unless overridden."""
+        return jnp.zeros((), bool)

@@ -1,0 +1,245 @@
+"""A hydraulic circuit: nodes and elements assembled into one system.
+
+State layout (``state_names``): the pressure of every node, in the order the
+nodes were given, then every element's internal states in the order the
+elements were given, named ``"element.state"`` (``"cylinder.x_p"``). Each node
+obeys continuity with every connected element (see
+:mod:`hydrajax.components.circuit.base`):
+
+    (V_i/β_i(P_i) + C_i(P_i)) dP_i/dt = Σ_elements q_into_i          (2.7)
+
+where V_i is the node's own volume plus what its elements hold (a cylinder
+chamber's V_i0 + d_i A_i x_p, eq. 2.8, half a line segment). A node at its
+fluid's vapour pressure stops falling (cavitation: the liquid column breaks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jaxtyping import ArrayLike
+
+from .._checks import ParameterError, _concrete
+from ..components.circuit.base import AbstractElement
+from ..components.circuit.node import Node, PressureSource
+from .base import DEFAULT_PRESSURE_MARGIN_FRACTION, AbstractSystem
+
+
+class CircuitError(ValueError):
+    """A circuit's structure is inconsistent (an unknown node, a port not
+    connected, a node without volume)."""
+
+
+class Circuit(AbstractSystem):
+    """Nodes, fixed-pressure sources and elements, as one system of ODEs.
+
+    Attributes:
+        nodes: the lumped volumes by name (their pressures are states).
+        sources: the fixed-pressure nodes by name (supply lines, tank).
+        elements: the elements by name, each naming the node of each port.
+        rated_pressure: the circuit's design pressure [Pa] (> 0): pressure
+            states are integrated scaled by it, and a node above it by more
+            than the kernel's margin (default 10 % of it) stops the solve with
+            the status ``pressure_out_of_range``.
+    """
+
+    nodes: dict[str, Node]
+    sources: dict[str, PressureSource]
+    elements: dict[str, AbstractElement]
+    rated_pressure: ArrayLike
+    node_order: tuple[str, ...] = eqx.field(static=True)
+    source_order: tuple[str, ...] = eqx.field(static=True)
+    element_order: tuple[str, ...] = eqx.field(static=True)
+    port_index: tuple[tuple[int, ...], ...] = eqx.field(static=True)
+    state_slices: tuple[tuple[int, int], ...] = eqx.field(static=True)
+
+    def __init__(self, nodes: Mapping[str, Node], elements: Mapping[str, AbstractElement],
+                 rated_pressure, sources: Mapping[str, PressureSource] | None = None):
+        sources = dict(sources or {})
+        self.node_order, self.source_order = tuple(nodes), tuple(sources)
+        self.element_order = tuple(elements)
+        self.nodes, self.sources, self.elements = dict(nodes), sources, dict(elements)
+        self.rated_pressure = rated_pressure
+        both = set(self.node_order) & set(self.source_order)
+        if both:
+            raise CircuitError(f"Circuit: {sorted(both)} named both as a node and as a source; "
+                               "expected each name once")
+        known = {n: i for i, n in enumerate(self.node_order + self.source_order)}
+        index, slices, offset = [], [], len(self.node_order)
+        for name, el in self.elements.items():
+            ports = tuple(el.ports)
+            if len(ports) != len(el.port_roles):
+                raise CircuitError(
+                    f"Circuit: element {name!r} ({type(el).__name__}) has ports {ports}; expected "
+                    f"one node for each of its ports {el.port_roles}")
+            for role, node in zip(el.port_roles, ports):
+                if node not in known:
+                    raise CircuitError(
+                        f"Circuit: element {name!r} port {role!r} connects to {node!r}, which is "
+                        f"neither a node {list(self.node_order)} nor a source "
+                        f"{list(self.source_order)}")
+            index.append(tuple(known[n] for n in ports))
+            n_states = len(el.internal_state_names)
+            slices.append((offset, offset + n_states))
+            offset += n_states
+        self.port_index, self.state_slices = tuple(index), tuple(slices)
+        self._check_nodes()
+
+    def _check_nodes(self):
+        """Every node is connected and has fluid in it at the initial state."""
+        connected = {i for ports in self.port_index for i in ports}
+        for i, name in enumerate(self.node_order):
+            if i not in connected:
+                raise CircuitError(f"Circuit: node {name!r} is connected to no element; "
+                                   "expected at least one element port on it")
+        volumes = _concrete(self.node_volumes(self.initial_state()))
+        if volumes is None:
+            return
+        for name, v in zip(self.node_order, volumes.reshape(-1, len(self.node_order)).T):
+            if not np.all(v > 0):
+                raise CircuitError(
+                    f"Circuit: node {name!r} has volume {v.min():g} m³ (its own plus what its "
+                    "elements hold); expected > 0: give the node a volume [m³]")
+        rp = _concrete(self.rated_pressure)
+        if rp is not None and not np.all(rp > 0):
+            raise ParameterError(f"Circuit(rated_pressure={rp}): rated_pressure [Pa] must be > 0")
+
+    # -- layout ---------------------------------------------------------------
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        names = list(self.node_order)
+        for name in self.element_order:
+            names += [f"{name}.{s}" for s in self.elements[name].internal_state_names]
+        return tuple(names)
+
+    @property
+    def state_units(self) -> tuple[str, ...]:
+        units = ["Pa"] * len(self.node_order)
+        for name in self.element_order:
+            units += list(self.elements[name].internal_state_units)
+        return tuple(units)
+
+    def state_index(self, name: str) -> int:
+        """Position of state ``name`` in y."""
+        names = self.state_names
+        if name not in names:
+            raise KeyError(f"Circuit: no state {name!r}; the states are {list(names)}")
+        return names.index(name)
+
+    def _pressures(self, y):
+        n = len(self.node_order)
+        src = [jnp.asarray(self.sources[s].pressure, float) for s in self.source_order]
+        return jnp.concatenate([y[:n], jnp.stack(src)]) if src else y[:n]
+
+    def _element_state(self, y, k):
+        a, b = self.state_slices[k]
+        return y[a:b]
+
+    # -- AbstractSystem ---------------------------------------------------------
+
+    def initial_state(self):
+        p0 = jnp.stack([jnp.asarray(self.nodes[n].initial_pressure, float)
+                        for n in self.node_order])
+        p_all = self._pressures(p0)
+        parts = [p0]
+        for k, name in enumerate(self.element_order):
+            parts.append(self.elements[name].initial_internal_state(
+                p_all[jnp.asarray(self.port_index[k])]))
+        return jnp.concatenate(parts)
+
+    def node_volumes(self, y):
+        """V_i of every node [m³] at state y (own volume + what the elements hold)."""
+        n_all = len(self.node_order) + len(self.source_order)
+        volume = jnp.zeros((n_all,))
+        for k, name in enumerate(self.element_order):
+            el = self.elements[name]
+            volume = volume.at[jnp.asarray(self.port_index[k])].add(
+                el.port_volumes(self._element_state(y, k)))
+        own = jnp.stack([jnp.asarray(self.nodes[n].volume, float) for n in self.node_order])
+        return own + volume[:len(self.node_order)]
+
+    def node_balance(self, t, y):
+        """(inflow, compliance, element rates): the net flow into every node and
+        source [m³/s], every node's total compliance V/β_eff + C [m³/Pa], and the
+        internal state rates of the elements (concatenated)."""
+        n = len(self.node_order)
+        p_all = self._pressures(y)
+        inflow = jnp.zeros(p_all.shape)
+        extra = jnp.zeros(p_all.shape)
+        rates = []
+        for k, name in enumerate(self.element_order):
+            el, idx = self.elements[name], jnp.asarray(self.port_index[k])
+            q, dz = el.rates(t, p_all[idx], self._element_state(y, k))
+            inflow = inflow.at[idx].add(q)
+            extra = extra.at[idx].add(el.port_compliances(p_all[idx]))
+            rates.append(dz)
+        p = y[:n]
+        beta = jnp.stack([self.nodes[m].fluid.effective_bulk_modulus(p[i])
+                          for i, m in enumerate(self.node_order)])
+        compliance = self.node_volumes(y) / beta + extra[:n]
+        return inflow, compliance, (jnp.concatenate(rates) if rates else jnp.zeros((0,)))
+
+    def vapour_pressures(self):
+        return jnp.stack([jnp.asarray(self.nodes[m].fluid.vapour_pressure, float)
+                          for m in self.node_order])
+
+    def vector_field(self, t, y):
+        n = len(self.node_order)
+        inflow, compliance, rates = self.node_balance(t, y)
+        dp = inflow[:n] / compliance
+        floor = (y[:n] <= self.vapour_pressures()) & (dp < 0)
+        return jnp.concatenate([jnp.where(floor, 0.0, dp), rates])
+
+    def state_scale(self):
+        n = len(self.node_order)
+        parts = [jnp.full((n,), self.rated_pressure)]
+        for name in self.element_order:
+            parts.append(self.elements[name].internal_scale(self.rated_pressure))
+        return jnp.concatenate(parts)
+
+    def outputs(self, t, y):
+        """Every element's outputs as ``"element.name"``, the flow into every
+        source as ``"source.Q_in"`` [m³/s], and ``"node.cavitating"`` (1.0 at the
+        vapour pressure floor, else 0.0)."""
+        out = {}
+        p_all = self._pressures(y)
+        for k, name in enumerate(self.element_order):
+            el, idx = self.elements[name], jnp.asarray(self.port_index[k])
+            for key, value in el.outputs(t, p_all[idx], self._element_state(y, k)).items():
+                out[f"{name}.{key}"] = value
+        inflow, _, _ = self.node_balance(t, y)
+        n = len(self.node_order)
+        for i, s in enumerate(self.source_order):
+            out[f"{s}.Q_in"] = inflow[n + i]
+        cav = y[:n] <= self.vapour_pressures()
+        for i, m in enumerate(self.node_order):
+            out[f"{m}.cavitating"] = jnp.where(cav[i], 1.0, 0.0)
+        return out
+
+    @property
+    def output_units(self) -> dict:
+        units = {}
+        for name in self.element_order:
+            for key, unit in type(self.elements[name]).output_units.items():
+                units[f"{name}.{key}"] = unit
+        units |= {f"{s}.Q_in": "m^3/s" for s in self.source_order}
+        units |= {f"{m}.cavitating": "1" for m in self.node_order}
+        return units
+
+    def out_of_stroke(self, y):
+        flags = [self.elements[name].out_of_range(self._element_state(y, k))
+                 for k, name in enumerate(self.element_order)]
+        return jnp.any(jnp.stack(flags)) if flags else jnp.zeros((), bool)
+
+    def pressure_out_of_range(self, y, margin):
+        p = y[:len(self.node_order)]
+        return jnp.any((p > self.rated_pressure + margin)
+                       | (p < self.vapour_pressures() - margin))
+
+    def default_pressure_margin(self):
+        return DEFAULT_PRESSURE_MARGIN_FRACTION * self.rated_pressure
+

@@ -1,0 +1,351 @@
+"""The circuit layer: every element against a closed form, the assembly against
+an independent right-hand side (scipy), and the Chapter 3 plant as a circuit
+against the hand-written system."""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+import independent_circuit as ic
+from hydrajax.components import (
+    Constant,
+    DoubleActingCylinder,
+    MassSpringDamper,
+    OpenLoop,
+    Sine,
+    Supply,
+    UnifiedProportionalValve,
+)
+from hydrajax.components.circuit import (
+    CheckValve,
+    CompensatedPump,
+    CounterbalanceValve,
+    CylinderActuator,
+    DirectionalValve,
+    FixedDisplacementPump,
+    FixedOrifice,
+    Fluid,
+    GasAccumulator,
+    HydraulicMotor,
+    Line,
+    Node,
+    PressureSource,
+    ReliefValve,
+)
+from hydrajax.components.loads.rotary_inertia import RotaryInertia
+from hydrajax.kernel.simulate import simulate
+from hydrajax.kernel.solver import SolverSettings
+from hydrajax.kernel.status import Status
+from hydrajax.systems import Circuit, CircuitError, ValveCylinderSystem
+
+TIGHT = SolverSettings("tsit5", 1e-9, 1e-10, 400_000)
+OIL = Fluid(1.5e9)
+TANK = {"tank": PressureSource(0.0)}
+
+
+def _final(circuit, t1, settings=TIGHT, n=2):
+    r = simulate(circuit, jnp.linspace(0.0, t1, n), settings)
+    assert int(r.status[()]) == Status.SUCCESS, Status(int(r.status)).message
+    return r
+
+
+def _pump(q, ports=("tank", "S"), **kw):
+    """A pump delivering q [m³/s] at 100 rad/s."""
+    return FixedDisplacementPump(ports, q / 100.0, 100.0, **kw)
+
+
+# -- closed forms, one element at a time ----------------------------------------
+
+def test_pump_delivers_displacement_times_speed_less_its_leak():
+    pump = FixedDisplacementPump(("a", "b"), 2.0e-6, 150.0, 1.0e-12)
+    q_in, q_out = pump.rates(0.0, jnp.array([1.0e5, 8.0e6]), jnp.zeros(0))[0]
+    expected = 2.0e-6 * 150.0 - 1.0e-12 * (8.0e6 - 1.0e5)
+    assert float(q_out) == pytest.approx(expected, rel=1e-14)
+    assert float(q_in) == pytest.approx(-expected, rel=1e-14)
+
+
+def test_relief_valve_settles_on_its_static_characteristic():
+    """Pump Q into a node relieved at p_c with gradient G: P → p_c + Q/G, with
+    and without the poppet lag."""
+    q, pc, g = 1.0e-4, 10.0e6, 1.0e-10
+    for tau in (None, 2e-3):
+        c = Circuit({"S": Node(OIL, 0.0, 2.0e-4)},
+                    {"pump": _pump(q), "relief": ReliefValve(("S", "tank"), pc, g, tau)},
+                    rated_pressure=12e6, sources=TANK)
+        r = _final(c, 1.0)
+        assert float(r.final_state[0]) == pytest.approx(pc + q / g, rel=1e-6)
+        assert float(r.outputs["relief.Q"][-1]) == pytest.approx(q, rel=1e-6)
+
+
+def test_check_valve_fully_open_drops_the_orifice_pressure():
+    """Past full opening, Q = K√Δp: Δp = (Q/K)²; below cracking it passes nothing."""
+    k, q = 2.0e-7, 1.0e-4
+    valve = CheckValve(("S", "tank"), k, cracking_pressure=1.0e5, opening_range=5.0e4)
+    c = Circuit({"S": Node(OIL, 0.0, 1.0e-5)}, {"pump": _pump(q), "check": valve},
+                rated_pressure=1e6, sources=TANK)
+    r = _final(c, 0.2)
+    assert float(r.final_state[0]) == pytest.approx((q / k) ** 2, rel=1e-6)
+    assert float(valve.flow(jnp.array([0.99e5, 0.0]))) == 0.0
+    assert float(valve.flow(jnp.array([0.0, 5.0e5]))) == 0.0  # no reverse flow
+
+
+def test_accumulator_gas_obeys_the_polytropic_law_and_its_compliance_is_the_derivative():
+    acc = GasAccumulator(("S",), 1.0e-3, 5.0e6, 1.4)
+    p = jnp.array([6.0e6, 9.0e6, 20.0e6])
+    vg = jax.vmap(lambda x: acc.gas_state(x)[0])(p)
+    pa = p + 101325.0
+    invariant = pa * vg ** 1.4
+    expected = (5.0e6 + 101325.0) * 1.0e-3 ** 1.4
+    np.testing.assert_allclose(invariant, expected, rtol=1e-12)
+    dv = jax.vmap(jax.grad(acc.fluid_volume))(p)
+    c = jax.vmap(lambda x: acc.port_compliances(x[None])[0])(p)
+    np.testing.assert_allclose(c, dv, rtol=1e-12)
+    assert float(acc.port_compliances(jnp.array([4.0e6]))[0]) == 0.0
+
+
+def test_charging_an_accumulator_conserves_the_pumped_volume():
+    """Pump Q for time T into a node (V, β) with an accumulator (isothermal):
+    Q T = V (P − P_0)/β + V_f(P); P solved here by bisection."""
+    q, t1, v, p_start = 5.0e-5, 2.0, 2.0e-4, 1.0e5
+    v0, p0, pa = 1.0e-3, 4.0e6, 101325.0
+    c = Circuit({"S": Node(OIL, p_start, v)},
+                {"pump": _pump(q), "acc": GasAccumulator(("S",), v0, p0, 1.0)},
+                rated_pressure=20e6, sources=TANK)
+    r = _final(c, t1)
+
+    def balance(p):
+        vf = v0 * (1 - (p0 + pa) / (p + pa)) if p > p0 else 0.0
+        return v * (p - p_start) / 1.5e9 + vf - q * t1
+
+    expected = brentq(balance, p0, 30e6, xtol=1e-6, rtol=1e-14)
+    assert float(r.final_state[0]) == pytest.approx(expected, rel=1e-6)
+    assert float(r.outputs["acc.V_fluid"][-1]) == pytest.approx(
+        v0 * (1 - (p0 + pa) / (expected + pa)), rel=1e-5)
+
+
+def test_motor_steady_speed_and_pressure_follow_from_displacement_and_damping():
+    """Pump Q into a leak-free motor with viscous load b: ω = Q/D and D Δp = b ω,
+    so Δp = b Q/D²; the torque output is D·Δp (= D_rev·Δp/2π)."""
+    q, d, b = 1.0e-4, 2.0e-6, 0.05
+    motor = HydraulicMotor(("S", "tank"), d, RotaryInertia(1.0e-4, b))
+    c = Circuit({"S": Node(OIL, 0.0, 1.0e-4)}, {"pump": _pump(q), "motor": motor},
+                rated_pressure=5e6, sources=TANK)
+    r = _final(c, 3.0)
+    omega = float(r.final_state[c.state_index("motor.omega")])
+    assert omega == pytest.approx(q / d, rel=1e-6)
+    assert float(r.final_state[0]) == pytest.approx(b * q / d ** 2, rel=1e-6)
+    d_rev = 2 * math.pi * d
+    assert float(r.outputs["motor.T"][-1]) == pytest.approx(
+        d_rev * float(r.final_state[0]) / (2 * math.pi), rel=1e-12)
+
+
+def test_compensated_pump_settles_where_its_flow_meets_the_load():
+    """Into an orifice K: ε D ω = K √P with ε = (p_set − P)/Δp_r on the ramp."""
+    dmax, w, pset, band, k = 1.0e-6, 150.0, 15.0e6, 1.0e6, 2.0e-8
+    pump = CompensatedPump(("tank", "S"), dmax, w, pset, band, 5e-3)
+    c = Circuit({"S": Node(OIL, 0.0, 1.0e-3)}, {"pump": pump,
+                                                "load": FixedOrifice(("S", "tank"), k)},
+                rated_pressure=16e6, sources=TANK)
+    r = _final(c, 2.0)
+    expected = brentq(lambda p: (pset - p) / band * dmax * w - k * math.sqrt(p),
+                      pset - band, pset, xtol=1e-6)
+    assert float(r.final_state[0]) == pytest.approx(expected, rel=1e-6)
+
+
+@pytest.mark.parametrize("segments", [4, 16])
+def test_closed_line_resonates_at_the_lumped_chain_frequency(segments):
+    """A line fed at constant pressure and closed at the far end: the lowest
+    eigenfrequency of the linearised circuit is (c N/(π ℓ)) sin(π/(4N)) for N
+    lumped segments, which tends to the quarter-wave value c/(4ℓ)."""
+    length, fluid = 3.0, Fluid(1.5e9, 870.0)
+    line = Line(("supply", "end"), fluid, length, 0.01, viscosity=0.0, segments=segments)
+    c = Circuit({"end": Node(fluid, 5e6, 0.0)}, {"line": line}, rated_pressure=10e6,
+                sources={"supply": PressureSource(5e6)})
+    a = jax.jacfwd(lambda y: c.vector_field(0.0, y))(c.initial_state())
+    f1 = np.min(np.abs(np.linalg.eigvals(np.asarray(a)).imag)) / (2 * math.pi)
+    cw = math.sqrt(1.5e9 / 870.0)
+    assert f1 == pytest.approx(cw * segments / (math.pi * length)
+                               * math.sin(math.pi / (4 * segments)), rel=1e-9)
+    quarter = cw / (4 * length)
+    assert abs(f1 / quarter - 1) < 0.03 / segments  # the chain's error ~ (π/4N)²/6
+
+
+def test_counterbalance_valve_holds_the_load_until_piloted():
+    """A vertical load m g on the rod side... held: the load chamber settles at
+    m g/A_2 < p_set and the piston stays; with the pilot at r·P_pilot above the
+    setting, the relief path opens."""
+    area, m, g = 1.0e-3, 500.0, 9.81
+    cyl = DoubleActingCylinder.symmetric(area, 1.0e-3, 0.4, None, viscous_friction=2.0e3)
+    act = CylinderActuator(("cap", "rod"), cyl, MassSpringDamper(m),
+                           external_force=Constant(-m * g), initial_position=0.0)
+    cbv = CounterbalanceValve(("cap", "line", "rod"), 1.0e-7, setting=8.0e6,
+                              pilot_ratio=3.0)
+    c = Circuit({"cap": Node(OIL, m * g / area), "rod": Node(OIL, 0.0, 1e-5),
+                 "line": Node(OIL, 0.0, 1e-5)},
+                {"load": act, "cbv": cbv, "vent": FixedOrifice(("line", "tank"), 1e-7),
+                 "rod_vent": FixedOrifice(("rod", "tank"), 1e-7)},
+                rated_pressure=20e6, sources=TANK)
+    r = _final(c, 1.0)
+    assert abs(float(r.final_state[c.state_index("load.x_p")])) < 1e-9
+    assert float(r.final_state[0]) == pytest.approx(m * g / area, rel=1e-9)
+    # piloted: r·P_pilot lifts P_load + r P_pilot over the setting by Δp_o
+    relief, _ = cbv.flows(jnp.array([m * g / area, 0.0, (8.0e6 + 1.0e6) / 3.0]))
+    assert float(relief) == pytest.approx(1.0e-7 * math.sqrt(m * g / area), rel=1e-12)
+
+
+def test_a_cavitating_node_is_floored_at_vapour_pressure_and_reported():
+    """A pump drawing from a closed node: the node falls to the vapour pressure,
+    stays there, and its cavitating output says so."""
+    fluid = Fluid(1.5e9, vapour_pressure=-0.95e5)
+    c = Circuit({"suction": Node(fluid, 0.0, 1e-4), "S": Node(OIL, 0.0, 1e-4)},
+                {"pump": _pump(1e-5, ("suction", "S")),
+                 "load": FixedOrifice(("S", "tank"), 1e-8)},
+                rated_pressure=5e6, sources=TANK)
+    r = _final(c, 0.1, n=11)
+    p = np.asarray(r.states[:, 0])
+    assert np.all(p >= -0.95e5 * (1 + 1e-6))
+    assert p[-1] == pytest.approx(-0.95e5, rel=1e-6)
+    assert float(r.outputs["suction.cavitating"][-1]) == 1.0
+    assert float(r.outputs["S.cavitating"][-1]) == 0.0
+
+
+# -- mass conservation -----------------------------------------------------------
+
+def test_valves_store_no_fluid_and_the_cylinder_only_what_its_chambers_swept():
+    """Σ flows into the ports is 0 for every element that holds no fluid; for
+    the cylinder it is −d(V_1 + V_2)/dt; for a line, minus the rate of the
+    fluid it compresses."""
+    key = jax.random.PRNGKey(0)
+    p = jax.random.uniform(key, (4,), minval=0.0, maxval=20e6)
+    valve = UnifiedProportionalValve(2e-5, 1e-3, jnp.array([1e-5, -2e-5]),
+                                     jnp.array([3e-5, 0.0]))
+    for el in (DirectionalValve(("P", "T", "A", "B"), valve, Constant(4e-4)),
+               FixedOrifice(("a", "b"), 1e-7), CheckValve(("a", "b"), 1e-7),
+               ReliefValve(("a", "b"), 5e6, 1e-10),
+               CounterbalanceValve(("a", "b", "c"), 1e-7, 8e6, 3.0),
+               FixedDisplacementPump(("a", "b"), 1e-6, 100.0, 1e-12)):
+        q, _ = el.rates(0.0, p[:len(el.port_roles)], el.initial_internal_state(p))
+        assert abs(float(jnp.sum(q))) <= 1e-15 * float(jnp.max(jnp.abs(q)) + 1e-30), el
+    cyl = DoubleActingCylinder(jnp.array([2e-3, 1e-3]), jnp.array([5e-4, 4e-4]), 0.3, None,
+                               1e-12)
+    act = CylinderActuator(("A", "B"), cyl, MassSpringDamper(20.0))
+    z = jnp.array([0.05, 0.3])
+    q, dz = act.rates(0.0, p[:2], z)
+    _, dvol = jax.jvp(act.port_volumes, (z,), (dz,))
+    assert float(jnp.sum(q)) == pytest.approx(-float(jnp.sum(dvol)), rel=1e-12)
+    line = Line(("a", "b"), OIL, 2.0, 0.01, segments=3)
+    z = line.initial_internal_state(p[:2]) + jnp.array([1e-4, 2e-4, 3e-4, 1e5, -1e5])
+    q, dz = line.rates(0.0, p[:2], z)
+    stored = line.area * line.segment_length / 1.5e9 * jnp.sum(dz[3:])
+    assert float(jnp.sum(q)) == pytest.approx(-float(stored), rel=1e-12)
+
+
+# -- the assembly against an independent right-hand side ------------------------
+
+def _supply_side():
+    P = ic.P
+    fluid = Fluid(P["beta"], P["rho"])
+    line = Line(("S", "L"), fluid, P["length"], P["diameter"], P["mu"], P["segments"])
+    return Circuit(
+        {"S": Node(fluid, P["p0"], P["v_s"]), "L": Node(fluid, P["p0"], P["v_l"])},
+        {"pump": FixedDisplacementPump(("tank", "S"), P["displacement"], P["speed"],
+                                       P["pump_leak"]),
+         "relief": ReliefValve(("S", "tank"), P["cracking"], P["gradient"], P["tau"]),
+         "acc": GasAccumulator(("S",), P["gas_volume"], P["precharge"], P["n"], P["p_atm"]),
+         "line": line,
+         "out": FixedOrifice(("L", "tank"), P["k_out"])},
+        rated_pressure=12e6, sources=TANK)
+
+
+def test_supply_circuit_matches_an_independent_solve_ivp():
+    """Pump, relief valve with poppet lag, accumulator, 3-segment line and a
+    load orifice, through charging, accumulator precharge and relief cracking."""
+    c = _supply_side()
+    order = ["S", "L", "relief.Q_r", "line.Q_1", "line.Q_2", "line.Q_3", "line.p_1",
+             "line.p_2"]
+    assert sorted(c.state_names) == sorted(order)
+    perm = [c.state_index(n) for n in order]
+    np.testing.assert_allclose(np.asarray(c.initial_state())[perm], ic.initial_state())
+    ts = np.linspace(0.0, 2.5, 11)
+    ref = solve_ivp(ic.rhs, (0.0, 2.5), ic.initial_state(), method="LSODA", t_eval=ts,
+                    rtol=1e-10, atol=1e-12)
+    assert ref.success
+    r = simulate(c, jnp.asarray(ts), TIGHT)
+    assert int(r.status) == Status.SUCCESS
+    got = np.asarray(r.states)[:, perm]
+    assert ref.y[0, -1] > ic.P["cracking"]  # the relief valve has cracked
+    np.testing.assert_allclose(got[:, :2], ref.y[:2].T, rtol=1e-6, atol=10.0)
+    np.testing.assert_allclose(got[:, 2], ref.y[2], rtol=1e-5, atol=1e-9)
+
+
+# -- the Chapter 3 plant as a circuit --------------------------------------------
+
+def _chapter3_pair(lap=1e-5):
+    valve = UnifiedProportionalValve.symmetric(2.0e-5, 1e-3, lap)
+    sig = Sine(5e-4, 5.0)
+    load = MassSpringDamper(10.0)
+    ref = ValveCylinderSystem(
+        valve, DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, 1.2e9, 1e-12,
+                                              viscous_friction=100.0),
+        load, Supply(7e6), OpenLoop(sig), initial_pressures=jnp.array([3e6, 3.5e6]))
+    cyl = DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, None, 1e-12, viscous_friction=100.0)
+    fluid = Fluid(1.2e9)
+    circ = Circuit({"chamber_1": Node(fluid, 3e6), "chamber_2": Node(fluid, 3.5e6)},
+                   {"valve": DirectionalValve(("supply", "tank", "chamber_1", "chamber_2"),
+                                              valve, sig),
+                    "cylinder": CylinderActuator(("chamber_1", "chamber_2"), cyl, load)},
+                   rated_pressure=7e6,
+                   sources={"supply": PressureSource(7e6), "tank": PressureSource(0.0)})
+    return ref, circ
+
+
+def test_chapter3_plant_as_a_circuit_takes_the_same_steps_to_the_same_states():
+    ref, circ = _chapter3_pair()
+    ts = jnp.linspace(0.0, 0.4, 41)
+    settings = SolverSettings("tsit5", 1e-8, 1e-9, 100_000)
+    a, b = simulate(ref, ts, settings), simulate(circ, ts, settings)
+    perm = [circ.state_index(n) for n in ("cylinder.x_p", "cylinder.v_p", "chamber_1",
+                                          "chamber_2")]
+    assert int(a.num_steps) == int(b.num_steps)
+    # the same equations summed in another order: rounding, nothing more
+    scale = np.asarray(ref.state_scale())
+    np.testing.assert_allclose(np.asarray(b.states)[:, perm] / scale, np.asarray(a.states) / scale,
+                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(b.outputs["valve.Q_A"], a.outputs["Q_1"], rtol=1e-8, atol=1e-15)
+
+
+# -- structure errors -----------------------------------------------------------
+
+def test_structure_errors_name_the_element_port_and_node():
+    orifice = FixedOrifice(("S", "nowhere"), 1e-7)
+    with pytest.raises(CircuitError, match=r"element 'out' port 'b' connects to 'nowhere'"):
+        Circuit({"S": Node(OIL, 0.0, 1e-4)}, {"out": orifice}, rated_pressure=1e6,
+                sources=TANK)
+    with pytest.raises(CircuitError, match=r"node 'S' has volume 0 m³"):
+        Circuit({"S": Node(OIL, 0.0)}, {"out": FixedOrifice(("S", "tank"), 1e-7)},
+                rated_pressure=1e6, sources=TANK)
+    with pytest.raises(CircuitError, match=r"node 'X' is connected to no element"):
+        Circuit({"S": Node(OIL, 0.0, 1e-4), "X": Node(OIL, 0.0, 1e-4)},
+                {"out": FixedOrifice(("S", "tank"), 1e-7)}, rated_pressure=1e6, sources=TANK)
+    with pytest.raises(CircuitError, match=r"expected one node for each of its ports"):
+        Circuit({"S": Node(OIL, 0.0, 1e-4)}, {"out": FixedOrifice(("S",), 1e-7)},
+                rated_pressure=1e6, sources=TANK)
+    cyl = DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, 1.2e9)
+    with pytest.raises(ValueError, match=r"bulk_modulus=None"):
+        CylinderActuator(("A", "B"), cyl, MassSpringDamper(1.0))
+
+
+def test_a_node_above_the_rated_pressure_stops_the_solve_with_a_status():
+    c = Circuit({"S": Node(OIL, 0.0, 1e-5)},
+                {"pump": _pump(1e-4), "out": FixedOrifice(("S", "tank"), 1e-9)},
+                rated_pressure=1e6, sources=TANK)
+    r = simulate(c, jnp.linspace(0.0, 1.0, 3), TIGHT)
+    assert int(r.status) == Status.PRESSURE_OUT_OF_RANGE
+    # the solve stops at the end of the step that crossed P_rated + 10 %
+    assert float(r.final_state[0]) > 1.1e6 and float(r.t_final) < 1.0
