@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
@@ -95,10 +96,15 @@ class Circuit(AbstractSystem):
             if i not in connected:
                 raise CircuitError(f"Circuit: node {name!r} is connected to no element; "
                                    "expected at least one element port on it")
-        volumes = _concrete(self.node_volumes(self.initial_state()))
-        if volumes is None:
-            return
-        for name, v in zip(self.node_order, volumes.reshape(-1, len(self.node_order)).T):
+        if any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(self)):
+            return  # rebuilt inside a compiled program from checked values
+        try:
+            volumes = np.asarray(self.node_volumes(self.initial_state()), float)
+        except (ValueError, TypeError):
+            volumes = None  # batched parameters: the sweep's builder checks each scenario
+        if volumes is None or volumes.shape != (len(self.node_order),):
+            volumes = ()
+        for name, v in zip(self.node_order, volumes):
             if not np.all(v > 0):
                 raise CircuitError(
                     f"Circuit: node {name!r} has volume {v.min():g} m³ (its own plus what its "
@@ -202,17 +208,18 @@ class Circuit(AbstractSystem):
         return jnp.concatenate(parts)
 
     def outputs(self, t, y):
-        """Every element's outputs as ``"element.name"``, the flow into every
+        """Every node's pressure as ``"node.P"`` [Pa], every element's outputs
+        as ``"element.name"``, the flow into every
         source as ``"source.Q_in"`` [m³/s], and ``"node.cavitating"`` (1.0 at the
         vapour pressure floor, else 0.0)."""
-        out = {}
+        n = len(self.node_order)
+        out = {f"{m}.P": y[i] for i, m in enumerate(self.node_order)}
         p_all = self._pressures(y)
         for k, name in enumerate(self.element_order):
             el, idx = self.elements[name], jnp.asarray(self.port_index[k])
             for key, value in el.outputs(t, p_all[idx], self._element_state(y, k)).items():
                 out[f"{name}.{key}"] = value
         inflow, _, _ = self.node_balance(t, y)
-        n = len(self.node_order)
         for i, s in enumerate(self.source_order):
             out[f"{s}.Q_in"] = inflow[n + i]
         cav = y[:n] <= self.vapour_pressures()
@@ -222,7 +229,7 @@ class Circuit(AbstractSystem):
 
     @property
     def output_units(self) -> dict:
-        units = {}
+        units = {f"{m}.P": "Pa" for m in self.node_order}
         for name in self.element_order:
             for key, unit in type(self.elements[name]).output_units.items():
                 units[f"{name}.{key}"] = unit

@@ -82,9 +82,10 @@ class CylinderActuator(AbstractElement):
         return self.cylinder.chamber_volumes(z[0])
 
     def outputs(self, t, pressures, z):
-        return {"F": self.cylinder.net_force(pressures, z[1]), "P_L": pressures[0] - pressures[1]}
+        return {"x_p": z[0], "v_p": z[1], "F": self.cylinder.net_force(pressures, z[1]),
+                "P_L": pressures[0] - pressures[1]}
 
-    output_units: ClassVar[dict] = {"F": "N", "P_L": "Pa"}
+    output_units: ClassVar[dict] = {"x_p": "m", "v_p": "m/s", "F": "N", "P_L": "Pa"}
 
     def out_of_range(self, z):
         """|x_p| > S/2 (never for a constant-volume cylinder, as in eq. 3.5)."""

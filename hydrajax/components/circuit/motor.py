@@ -79,6 +79,6 @@ class HydraulicMotor(AbstractElement):
         return jnp.stack([-qm, qm]), jnp.stack([omega, self.load.acceleration(omega, torque)])
 
     def outputs(self, t, pressures, z):
-        return {"T": self.torque(pressures, z[1])}
+        return {"omega": z[1], "T": self.torque(pressures, z[1])}
 
-    output_units: ClassVar[dict] = {"T": "N m"}
+    output_units: ClassVar[dict] = {"omega": "rad/s", "T": "N m"}

@@ -30,10 +30,15 @@ from ...workflows.sweep.engine import validate
 from ...workflows.sweep.grid import expand
 from ...workflows.sweep.metrics import get_metric, metric_names
 from ...workflows.sweep.models import REQUIRED, get_model, model_names
+from ...workflows.sweep.models.circuit import CircuitModelBuilder
 from ...workflows.sweep.scenario import _output_units, variable_info
 from ...io.schema import ConfigError, error_lines
 from ...units import QuantityError, to_si
+from .circuit import read_circuit, read_circuit_file
 from .schema import SweepConfig
+
+#: The builder name whose model is a circuit given by the configuration.
+CIRCUIT_BUILDER = "circuit"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -119,17 +124,49 @@ def _select_models(raw: dict, models: list[str], errors: _Errors) -> dict:
     return out
 
 
-def _parameter_table(cfg: SweepConfig, errors: _Errors):
+def _builders(cfg: SweepConfig, path: Path, errors: _Errors) -> dict:
+    """Each configured model's builder: a registered name, or for ``builder =
+    "circuit"`` a builder made from its circuit file or inline table."""
+    out = {}
+    for name, m in cfg.models.items():
+        key = f"models.{name}"
+        if m.builder == CIRCUIT_BUILDER:
+            if m.circuit is None:
+                errors.add(f"{key}.circuit", "required for builder = \"circuit\": a circuit "
+                                             "file (relative to this file) or a [circuit] table")
+                continue
+            try:
+                if isinstance(m.circuit, str):
+                    file = path.parent / m.circuit
+                    netlist, extra = read_circuit_file(file)
+                    source = m.circuit
+                else:
+                    netlist, extra = read_circuit(m.circuit, path, prefix=f"{key}.circuit.")
+                    source = f"{path.name} [{key}.circuit]"
+            except ConfigError as err:
+                errors.lines += str(err).splitlines()
+                continue
+            out[name] = CircuitModelBuilder(netlist, source, extra.get("excitation"),
+                                            extra.get("period"))
+            continue
+        if m.circuit is not None:
+            errors.add(f"{key}.circuit", f"only for builder = \"circuit\" (got builder "
+                                         f"{m.builder!r})")
+        try:
+            get_model(m.builder)
+        except KeyError:
+            errors.add(f"{key}.builder", f"unknown model builder {m.builder!r}; expected one of: "
+                                         f"{', '.join(model_names() + [CIRCUIT_BUILDER])}")
+            continue
+        out[name] = m.builder
+    return out
+
+
+def _parameter_table(builders: dict):
     """Union of the parameters declared by the configured models' builders."""
     table = {}
-    for name, m in cfg.models.items():
-        try:
-            builder = get_model(m.builder)
-        except KeyError:
-            errors.add(f"models.{name}.builder",
-                       f"unknown model builder {m.builder!r}; expected one of: {', '.join(model_names())}")
-            continue
-        for p, ps in builder.parameters.items():
+    for b in builders.values():
+        for p, ps in get_model(b).parameters.items():
             table.setdefault(p, ps)
     return table
 
@@ -254,8 +291,9 @@ def _axis(i: int, a, table: dict, errors: _Errors, smoke: bool) -> Axis | None:
 
 
 def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bool) -> SweepSpec | None:
-    table = _parameter_table(cfg, errors)
+    builders = _builders(cfg, path, errors)
     errors.raise_if_any()
+    table = _parameter_table(builders)
     base = _section_values(cfg.parameters, table, "parameters", errors)
     given = {f"{section}.{key}" for section, entries in cfg.parameters.items() for key in entries}
     for p, ps in table.items():
@@ -268,7 +306,7 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
     models = []
     for name, m in cfg.models.items():
         over = _section_values(m.parameters, table, f"models.{name}.parameters", errors)
-        models.append(ModelSpec(name, m.builder, over))
+        models.append(ModelSpec(name, builders[name], over))
     axes = []
     seen_paths: dict[str, str] = {}
     names = set()

@@ -62,6 +62,9 @@ class ModelConfig(Strict):
 
     builder: StrictStr
     parameters: dict[StrictStr, dict[StrictStr, Value]] = {}
+    #: for ``builder = "circuit"``: a circuit file (relative to this file) or an
+    #: inline ``[circuit]`` table (read by :mod:`.circuit`)
+    circuit: StrictStr | dict | None = None
 
 
 class RangeConfig(Strict):

@@ -141,8 +141,8 @@ def _output_units(spec):
     out = {}
     for m in spec.models:
         params = _model_params(spec, m, _placeholder(spec))
-        system_cls = type(get_model(m.builder).build(params))
-        out[m.name] = dict(getattr(system_cls, "output_units", {}))
+        system = get_model(m.builder).build(params)
+        out[m.name] = dict(getattr(system, "output_units", {}))
     return out
 
 

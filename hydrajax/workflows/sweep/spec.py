@@ -30,12 +30,13 @@ class ModelSpec:
 
     Attributes:
         name: label used in result variable names (``status_<name>``).
-        builder: registered builder name (:func:`~.models.get_model`).
+        builder: registered builder name (:func:`~.models.get_model`), or a builder
+            made for one configuration (a circuit).
         overrides: parameter values [SI] for this model only, by path.
     """
 
     name: str
-    builder: str
+    builder: object  # str or AbstractModelBuilder
     overrides: dict = dataclasses.field(default_factory=dict)
 
 
@@ -163,7 +164,9 @@ class SweepSpec:
         """JSON-serialisable form of everything that determines the results."""
         return {
             "parameters": {k: self.parameters[k] for k in sorted(self.parameters)},
-            "models": [dataclasses.asdict(m) for m in self.models],
+            "models": [{"name": m.name, "overrides": m.overrides,
+                        "builder": m.builder if isinstance(m.builder, str)
+                        else m.builder.canonical()} for m in self.models],
             "axes": [dataclasses.asdict(a) for a in self.axes],
             "solver": dataclasses.asdict(self.solver),
             "time": dataclasses.asdict(self.time),

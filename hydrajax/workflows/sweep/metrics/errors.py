@@ -55,7 +55,7 @@ class RelativeError(AbstractMetric):
 
 
 class SignalNormOptions(MetricOptions):
-    """Options of ``max_abs`` and ``rms``: the ``output`` of ``model``."""
+    """Options of ``max_abs``, ``rms``, ``minimum`` and ``maximum``: the ``output`` of ``model``."""
 
     output: str
     model: str
@@ -93,3 +93,26 @@ class Rms(_SignalNorm):
 
     def describe(self, opts):
         return f"rms of {opts.output} of {opts.model}"
+
+
+@register_metric("minimum")
+class Minimum(_SignalNorm):
+    """min y over the window (a supply pressure's lowest value, a chamber's
+    closest approach to cavitation)."""
+
+    def __call__(self, opts, signals):
+        return jnp.min(signals[(opts.model, opts.output)])
+
+    def describe(self, opts):
+        return f"minimum of {opts.output} of {opts.model}"
+
+
+@register_metric("maximum")
+class Maximum(_SignalNorm):
+    """max y over the window."""
+
+    def __call__(self, opts, signals):
+        return jnp.max(signals[(opts.model, opts.output)])
+
+    def describe(self, opts):
+        return f"maximum of {opts.output} of {opts.model}"

@@ -113,13 +113,21 @@ class AbstractModelBuilder(abc.ABC):
     def cost_hint(self, params: Mapping[str, np.ndarray]) -> np.ndarray:
         """Relative cost per scenario (concrete, shape (n,)), used to order
         scenarios so that lanes in a vmapped chunk take similar solver steps."""
-        n = len(next(iter(params.values()))) if params else 1
-        return np.ones(n)
+        return np.ones(max((np.size(v) for v in params.values()), default=1))
 
 
 #: The model builders by name.
 MODELS: Registry[AbstractModelBuilder] = Registry("model builder")
 #: Class decorator: register a builder class (instantiated without arguments) under a name.
 register_model = MODELS.register_class
-get_model = MODELS.__getitem__
+
+
+def get_model(builder) -> AbstractModelBuilder:
+    """The builder registered under the name ``builder``, or ``builder`` itself
+    when it is a builder made for one configuration (a circuit)."""
+    if isinstance(builder, AbstractModelBuilder):
+        return builder
+    return MODELS[builder]
+
+
 model_names = MODELS.names

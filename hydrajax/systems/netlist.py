@@ -1,0 +1,309 @@
+"""A circuit as data (a netlist): element kinds by name, parameters by path.
+
+A :class:`Netlist` says which nodes, sources and elements a circuit has, which
+node each element port connects to, and every parameter's SI value. Its
+:meth:`Netlist.parameters` table names every continuous parameter by path
+(``elements.relief.cracking_pressure``, ``nodes.S.volume``, ``sources.supply``,
+``fluid.bulk_modulus``) so that a sweep axis, a sensitivity or a fit can
+address it, and :meth:`Netlist.build` makes the :class:`~.circuit.Circuit`
+from values that may be traced. The configuration face reads a netlist from a
+``[circuit]`` TOML table; nothing here knows about files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+
+import jax.numpy as jnp
+
+from ..components.actuators.cylinder import DoubleActingCylinder
+from ..components.circuit import (
+    CheckValve,
+    CompensatedPump,
+    CounterbalanceValve,
+    CylinderActuator,
+    DirectionalValve,
+    FixedDisplacementPump,
+    FixedOrifice,
+    Fluid,
+    GasAccumulator,
+    HydraulicMotor,
+    Line,
+    Node,
+    PressureSource,
+    ReliefValve,
+)
+from ..components.inputs.constant import Constant
+from ..components.inputs.piecewise_linear import PiecewiseLinearSignal
+from ..components.inputs.sine import Sine
+from ..components.loads.mass_spring_damper import MassSpringDamper
+from ..components.loads.rotary_inertia import RotaryInertia
+from ..components.valves.proportional import UnifiedProportionalValve
+from .._checks import ParameterError
+from .circuit import Circuit
+
+class _Needed:
+    def __repr__(self):
+        return "NEEDED"
+
+
+#: Marker for a parameter without a default (the netlist must give it). A
+#: default of ``None`` marks an optional parameter that changes the element's
+#: structure when given (a relief valve's poppet lag).
+NEEDED = _Needed()
+
+
+@dataclasses.dataclass(frozen=True)
+class Kind:
+    """An element kind: its class (for the port roles), its parameters
+    (name → (SI unit, default or NEEDED, what it is)), its static options
+    (name → (type, default)) and the constructor."""
+
+    cls: type
+    parameters: Mapping[str, tuple[str, object, str]]
+    make: Callable
+    static: Mapping[str, tuple[type, object]] = dataclasses.field(default_factory=dict)
+
+    @property
+    def port_roles(self) -> tuple[str, ...]:
+        return self.cls.port_roles
+
+
+#: Command signals of a directional valve, by ``kind``.
+SIGNALS: dict[str, tuple[Mapping[str, tuple[str, float | None, str]], Callable]] = {
+    "constant": ({"value": ("m", NEEDED, "spool position")}, lambda v: Constant(v["value"])),
+    "sine": ({"amplitude": ("m", NEEDED, "spool amplitude"),
+              "frequency": ("Hz", NEEDED, "frequency"),
+              "phase": ("rad", 0.0, "phase"),
+              "offset": ("m", 0.0, "offset")},
+             lambda v: Sine(v["amplitude"], v["frequency"], v["phase"], v["offset"])),
+    "step": ({"value": ("m", NEEDED, "spool position after the step"),
+              "time": ("s", 0.0, "time the ramp starts"),
+              "rise_time": ("s", 1.0e-3, "ramp duration (a step with a finite slope)")},
+             lambda v: PiecewiseLinearSignal(
+                 jnp.stack([v["time"], v["time"] + v["rise_time"]]),
+                 jnp.stack([0.0 * v["value"], v["value"]]))),
+}
+
+
+def _directional(ports, v, static, fluid, command):
+    valve = UnifiedProportionalValve(
+        v["flow_coefficient"], v["spool_stroke"],
+        jnp.stack([v["lap_PA"], v["lap_PB"]]), jnp.stack([v["lap_AT"], v["lap_BT"]]),
+        v["transition_pressure"])
+    return DirectionalValve(ports, valve, command)
+
+
+def _cylinder(ports, v, static, fluid, command):
+    cyl = DoubleActingCylinder(
+        jnp.stack([v["area_A"], v["area_B"]]), jnp.stack([v["volume_A"], v["volume_B"]]),
+        v["stroke"], None, v["leakage_coefficient"], v["coulomb_friction"],
+        v["viscous_friction"], v["friction_velocity"])
+    return CylinderActuator(ports, cyl, MassSpringDamper(v["mass"], v["damping"], v["stiffness"]),
+                            Constant(v["force"]), v["initial_position"], v["initial_velocity"])
+
+
+def _motor(ports, v, static, fluid, command):
+    return HydraulicMotor(ports, v["displacement"], RotaryInertia(v["inertia"], v["damping"]),
+                          v["leakage_coefficient"], v["friction_torque"], v["friction_speed"],
+                          Constant(v["load_torque"]), v["initial_speed"])
+
+
+KINDS: dict[str, Kind] = {
+    "orifice": Kind(FixedOrifice, {
+        "flow_coefficient": ("m^3/(s Pa^0.5)", NEEDED, "K = C_d A √(2/ρ)"),
+        "transition_pressure": ("Pa", 0.0, "laminar-transition pressure")},
+        lambda p, v, s, f, c: FixedOrifice(p, v["flow_coefficient"], v["transition_pressure"])),
+    "directional_valve": Kind(DirectionalValve, {
+        "flow_coefficient": ("m^2.5/kg^0.5", NEEDED, "α = C_d w √(2/ρ)"),
+        "spool_stroke": ("m", NEEDED, "L, spool travel to full opening"),
+        "lap_PA": ("m", 0.0, "ε_1S, lap of the P→A land (> 0 underlap)"),
+        "lap_PB": ("m", 0.0, "ε_2S, lap of the P→B land"),
+        "lap_AT": ("m", 0.0, "ε_1R, lap of the A→T land"),
+        "lap_BT": ("m", 0.0, "ε_2R, lap of the B→T land"),
+        "transition_pressure": ("Pa", 0.0, "laminar-transition pressure")}, _directional),
+    "check_valve": Kind(CheckValve, {
+        "flow_coefficient": ("m^3/(s Pa^0.5)", NEEDED, "K, fully open"),
+        "cracking_pressure": ("Pa", 0.0, "p_c"),
+        "opening_range": ("Pa", 1.0e5, "Δp_o from cracking to fully open")},
+        lambda p, v, s, f, c: CheckValve(p, v["flow_coefficient"], v["cracking_pressure"],
+                                         v["opening_range"])),
+    "relief_valve": Kind(ReliefValve, {
+        "cracking_pressure": ("Pa", NEEDED, "p_c"),
+        "flow_gradient": ("m^3/(s Pa)", NEEDED, "G = ∂Q/∂P above cracking"),
+        "time_constant": ("s", None, "τ of the poppet lag (absent: quasi-static)")},
+        lambda p, v, s, f, c: ReliefValve(p, v["cracking_pressure"], v["flow_gradient"],
+                                          v.get("time_constant"))),
+    "counterbalance_valve": Kind(CounterbalanceValve, {
+        "flow_coefficient": ("m^3/(s Pa^0.5)", NEEDED, "K, relief path fully open"),
+        "setting": ("Pa", NEEDED, "p_set"),
+        "pilot_ratio": ("1", NEEDED, "r"),
+        "opening_range": ("Pa", 1.0e6, "Δp_o"),
+        "check_coefficient": ("m^3/(s Pa^0.5)", None, "K_c (absent: K)"),
+        "check_cracking_pressure": ("Pa", 2.0e5, "p_c of the integral check")},
+        lambda p, v, s, f, c: CounterbalanceValve(
+            p, v["flow_coefficient"], v["setting"], v["pilot_ratio"], v["opening_range"],
+            v.get("check_coefficient"), v["check_cracking_pressure"])),
+    "fixed_pump": Kind(FixedDisplacementPump, {
+        "displacement": ("m^3/rad", NEEDED, "D (per radian; cm^3/rev converts)"),
+        "speed": ("rad/s", NEEDED, "ω (rpm converts)"),
+        "leakage_coefficient": ("m^3/(s Pa)", 0.0, "C_l")},
+        lambda p, v, s, f, c: FixedDisplacementPump(p, v["displacement"], v["speed"],
+                                                    v["leakage_coefficient"])),
+    "compensated_pump": Kind(CompensatedPump, {
+        "max_displacement": ("m^3/rad", NEEDED, "D_max"),
+        "speed": ("rad/s", NEEDED, "ω"),
+        "compensator_pressure": ("Pa", NEEDED, "p_set"),
+        "regulation_range": ("Pa", NEEDED, "Δp_r"),
+        "time_constant": ("s", NEEDED, "τ of the displacement"),
+        "leakage_coefficient": ("m^3/(s Pa)", 0.0, "C_l"),
+        "initial_fraction": ("1", 1.0, "ε(t0)")},
+        lambda p, v, s, f, c: CompensatedPump(
+            p, v["max_displacement"], v["speed"], v["compensator_pressure"],
+            v["regulation_range"], v["time_constant"], v["leakage_coefficient"],
+            v["initial_fraction"])),
+    "accumulator": Kind(GasAccumulator, {
+        "gas_volume": ("m^3", NEEDED, "V_0"),
+        "precharge_pressure": ("Pa", NEEDED, "p_0"),
+        "polytropic_exponent": ("1", 1.4, "n"),
+        "atmospheric_pressure": ("Pa", 101325.0, "p_a")},
+        lambda p, v, s, f, c: GasAccumulator(p, v["gas_volume"], v["precharge_pressure"],
+                                             v["polytropic_exponent"], v["atmospheric_pressure"])),
+    "line": Kind(Line, {
+        "length": ("m", NEEDED, "ℓ"),
+        "diameter": ("m", NEEDED, "d, bore"),
+        "viscosity": ("Pa s", 0.03, "μ, dynamic viscosity")},
+        lambda p, v, s, f, c: Line(p, f, v["length"], v["diameter"], v["viscosity"],
+                                   s["segments"]),
+        static={"segments": (int, 4)}),
+    "cylinder": Kind(CylinderActuator, {
+        "area_A": ("m^2", NEEDED, "A_1, cap-side area"),
+        "area_B": ("m^2", NEEDED, "A_2, rod-side area"),
+        "volume_A": ("m^3", NEEDED, "V_10, chamber A at mid-stroke with its fittings"),
+        "volume_B": ("m^3", NEEDED, "V_20"),
+        "stroke": ("m", NEEDED, "S"),
+        "leakage_coefficient": ("m^3/(s Pa)", 0.0, "R_ip"),
+        "coulomb_friction": ("N", 0.0, "μ"),
+        "viscous_friction": ("N s/m", 0.0, "b_f"),
+        "friction_velocity": ("m/s", 0.0, "v_s"),
+        "mass": ("kg", NEEDED, "m, piston plus load"),
+        "damping": ("N s/m", 0.0, "b, load damping"),
+        "stiffness": ("N/m", 0.0, "k, load stiffness"),
+        "force": ("N", 0.0, "constant external force along +x_p (gravity: −m g)"),
+        "initial_position": ("m", 0.0, "x_p(t0) from mid-stroke"),
+        "initial_velocity": ("m/s", 0.0, "v_p(t0)")}, _cylinder),
+    "motor": Kind(HydraulicMotor, {
+        "displacement": ("m^3/rad", NEEDED, "D"),
+        "inertia": ("kg m^2", NEEDED, "J, motor plus load"),
+        "damping": ("N m s/rad", 0.0, "b"),
+        "leakage_coefficient": ("m^3/(s Pa)", 0.0, "C_l"),
+        "friction_torque": ("N m", 0.0, "T_c"),
+        "friction_speed": ("rad/s", 0.0, "ω_s"),
+        "load_torque": ("N m", 0.0, "constant load torque against +ω"),
+        "initial_speed": ("rad/s", 0.0, "ω(t0)")}, _motor),
+}
+
+#: Parameters of the circuit's fluid (and of a node's own fluid, if it has one).
+FLUID = {"bulk_modulus": ("Pa", NEEDED, "β"), "density": ("kg/m^3", 870.0, "ρ"),
+         "air_content": ("1", 0.0, "X_air, entrained air"),
+         "air_pressure_floor": ("Pa", 1.0e5, "P_floor of the air law"),
+         "vapour_pressure": ("Pa", -1.0e5, "cavitation floor (gauge)")}
+NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
+        "initial_pressure": ("Pa", NEEDED, "P(t0)")}
+
+
+@dataclasses.dataclass(frozen=True)
+class ElementSpec:
+    """One element: its kind, the node at each port role, its SI values, its
+    static options and (for a directional valve) its command signal kind."""
+
+    kind: str
+    ports: Mapping[str, str]
+    values: Mapping[str, float]
+    static: Mapping[str, object] = dataclasses.field(default_factory=dict)
+    command: str | None = None
+    command_values: Mapping[str, float] = dataclasses.field(default_factory=dict)
+
+
+@dataclasses.dataclass(frozen=True)
+class Netlist:
+    """A circuit as data; see the module docstring.
+
+    Attributes:
+        nodes: node name → {"volume", "initial_pressure", and optional fluid
+            parameters that override the circuit's fluid}, SI.
+        sources: source name → pressure [Pa].
+        elements: element name → :class:`ElementSpec`.
+        fluid: the circuit's fluid parameters (see :data:`FLUID`), SI.
+        rated_pressure: [Pa].
+    """
+
+    nodes: Mapping[str, Mapping[str, float]]
+    sources: Mapping[str, float]
+    elements: Mapping[str, ElementSpec]
+    fluid: Mapping[str, float]
+    rated_pressure: float
+
+    def parameters(self) -> dict[str, tuple[str, float, str]]:
+        """Every continuous parameter by path → (SI unit, value in this netlist, what it is)."""
+        table = {"circuit.rated_pressure": ("Pa", self.rated_pressure, "rated pressure")}
+        for k, val in self.fluid.items():
+            table[f"fluid.{k}"] = (FLUID[k][0], val, f"fluid {FLUID[k][2]}")
+        for s, p in self.sources.items():
+            table[f"sources.{s}"] = ("Pa", p, f"pressure of source {s}")
+        for n, entries in self.nodes.items():
+            for k, val in entries.items():
+                unit, _, what = NODE.get(k) or FLUID[k]
+                table[f"nodes.{n}.{k}"] = (unit, val, f"node {n}: {what}")
+        for e, spec in self.elements.items():
+            kind = KINDS[spec.kind]
+            for k, val in spec.values.items():
+                unit, _, what = kind.parameters[k]
+                table[f"elements.{e}.{k}"] = (unit, val, f"{spec.kind} {e}: {what}")
+            if spec.command is not None:
+                params, _ = SIGNALS[spec.command]
+                for k, val in spec.command_values.items():
+                    table[f"elements.{e}.command.{k}"] = (params[k][0], val,
+                                                          f"{e} command: {params[k][2]}")
+        return table
+
+    def build(self, values: Mapping[str, object] | None = None) -> Circuit:
+        """The circuit, with ``values`` (path → SI value, possibly traced)
+        replacing this netlist's values where given."""
+        values = values or {}
+
+        def get(path, default):
+            return values.get(path, default)
+
+        fluid_values = {k: get(f"fluid.{k}", v) for k, v in self.fluid.items()}
+        try:
+            fluid = Fluid(**fluid_values)
+        except ParameterError as err:
+            raise ParameterError(f"fluid: {err}") from None
+        nodes = {}
+        for n, entries in self.nodes.items():
+            own = {k: get(f"nodes.{n}.{k}", v) for k, v in entries.items()}
+            node_fluid = {**fluid_values, **{k: v for k, v in own.items() if k in FLUID}}
+            try:
+                nodes[n] = Node(Fluid(**node_fluid), own["initial_pressure"],
+                                own.get("volume", 0.0))
+            except ParameterError as err:
+                raise ParameterError(f"nodes.{n}: {err}") from None
+        sources = {s: PressureSource(get(f"sources.{s}", p)) for s, p in self.sources.items()}
+        elements = {}
+        for e, spec in self.elements.items():
+            kind = KINDS[spec.kind]
+            v = {k: get(f"elements.{e}.{k}", x) for k, x in spec.values.items()}
+            command = None
+            if spec.command is not None:
+                _, make_signal = SIGNALS[spec.command]
+                command = make_signal({k: get(f"elements.{e}.command.{k}", x)
+                                       for k, x in spec.command_values.items()})
+            ports = tuple(spec.ports[r] for r in kind.port_roles)
+            try:
+                elements[e] = kind.make(ports, v, spec.static, fluid, command)
+            except ParameterError as err:
+                raise ParameterError(f"elements.{e}: {err}") from None
+        return Circuit(nodes, elements, get("circuit.rated_pressure", self.rated_pressure),
+                       sources)

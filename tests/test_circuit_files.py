@@ -1,0 +1,154 @@
+"""Circuit files: the [circuit] table read, validated and built; a sweep over one."""
+
+import json
+import textwrap
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hydrajax.faces.config.circuit import read_circuit, read_circuit_file
+from hydrajax.faces.cli import main
+from hydrajax.faces.config.loader import load_config
+from hydrajax.io.schema import ConfigError
+from hydrajax.systems import Circuit
+
+SHIPPED = "sweeps/circuits/supply_side.toml"
+
+
+def _table(**changes):
+    base = {
+        "rated_pressure": "10 MPa",
+        "fluid": {"bulk_modulus": "1.5 GPa"},
+        "sources": {"tank": 0.0},
+        "nodes": {"S": {"volume": "0.1 L", "initial_pressure": "1 bar"}},
+        "elements": {
+            "pump": {"kind": "fixed_pump", "inlet": "tank", "outlet": "S",
+                     "displacement": "10 cm^3/revolution", "speed": "1500 rpm"},
+            "relief": {"kind": "relief_valve", "inlet": "S", "outlet": "tank",
+                       "cracking_pressure": "8 MPa", "flow_gradient": "2 L/min/bar"},
+        },
+    }
+    for path, value in changes.items():
+        keys = path.split("__")
+        t = base
+        for k in keys[:-1]:
+            t = t[k]
+        if value is None:
+            del t[keys[-1]]
+        else:
+            t[keys[-1]] = value
+    return base
+
+
+def test_units_are_converted_and_the_relief_pressure_is_the_closed_form():
+    netlist, _ = read_circuit(_table(), "rig.toml")
+    circuit = netlist.build()
+    assert isinstance(circuit, Circuit)
+    pump = circuit.elements["pump"]
+    assert float(pump.displacement) == pytest.approx(10e-6 / (2 * np.pi), rel=1e-12)
+    assert float(pump.speed) == pytest.approx(1500 * 2 * np.pi / 60, rel=1e-12)
+    g = float(circuit.elements["relief"].flow_gradient)
+    assert g == pytest.approx(2e-3 / 60 / 1e5, rel=1e-12)
+    # the path table addresses every value; a changed value rebuilds the circuit
+    table = netlist.parameters()
+    assert table["elements.relief.cracking_pressure"][:2] == ("Pa", 8e6)
+    rebuilt = netlist.build({"elements.relief.cracking_pressure": 9e6})
+    assert float(rebuilt.elements["relief"].cracking_pressure) == 9e6
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"elements__relief__outlet": None},
+     "rig.toml: circuit.elements.relief.outlet: port 'outlet' of this relief_valve is not "
+     "connected"),
+    ({"elements__relief__outlet": "drain"},
+     "rig.toml: circuit.elements.relief.outlet: expected the name of a node or source "
+     "(S, tank) (got 'drain')"),
+    ({"nodes__S__volume": None},
+     "rig.toml: circuit.(structure): Circuit: node 'S' has volume 0 m³"),
+    ({"elements__relief__cracking_pressure": "8 m"},
+     "rig.toml: circuit.elements.relief.cracking_pressure: expected a quantity convertible "
+     "to Pa (got '8 m'"),
+    ({"elements__pump__kind": "turbine"},
+     "rig.toml: circuit.elements.pump.kind: expected one of: accumulator"),
+    ({"elements__relief__crack": "8 MPa"},
+     "rig.toml: circuit.elements.relief.crack: unknown parameter; expected one of:"),
+    ({"elements__relief__cracking_pressure": "-1 MPa"},
+     "rig.toml: circuit.elements.relief: ReliefValve(cracking_pressure=-1e+06): "
+     "cracking_pressure [Pa] must be > 0"),
+    ({"rated_pressure": None}, "rig.toml: circuit.rated_pressure: required"),
+])
+def test_each_structure_or_value_problem_is_one_line_naming_the_key(changes, message):
+    with pytest.raises(ConfigError) as err:
+        read_circuit(_table(**changes), "rig.toml")
+    assert message in str(err.value)
+
+
+def test_an_actuator_without_a_load_is_named():
+    table = _table()
+    table["nodes"] |= {"A": {"initial_pressure": 0.0}, "B": {"initial_pressure": 0.0}}
+    table["elements"]["cyl"] = {"kind": "cylinder", "A": "A", "B": "B", "area_A": "5 cm^2",
+                                "area_B": "5 cm^2", "volume_A": "0.1 L", "volume_B": "0.1 L",
+                                "stroke": "0.1 m"}
+    with pytest.raises(ConfigError, match=r"circuit.elements.cyl.mass: required parameter "
+                                          r"missing \(m, piston plus load \[kg\]\)"):
+        read_circuit(table, "rig.toml")
+
+
+def test_all_problems_are_reported_together():
+    with pytest.raises(ConfigError) as err:
+        read_circuit(_table(elements__relief__outlet=None,
+                            elements__pump__speed="1500 m"), "rig.toml")
+    assert len(str(err.value).splitlines()) == 2
+
+
+def test_shipped_circuit_reads_and_its_valve_is_the_chapter3_land_model():
+    netlist, extra = read_circuit_file(SHIPPED)
+    assert extra == {"excitation": "valve"}
+    c = netlist.build()
+    p = jnp.array([16e6, 0.0, 8e6, 8e6])
+    q = c.elements["valve"].rates(0.05, p, jnp.zeros(0))[0]
+    # at t = T/4 the spool is at +A_v = 8 mm: P→A open 8 mm, B→T open 8 mm (eq. 2.4–2.5)
+    alpha, dp = 10e-6, 8e6
+    assert float(q[2]) == pytest.approx(alpha * 8e-3 * np.sqrt(dp), rel=1e-9)
+    assert float(q[3]) == pytest.approx(-alpha * 8e-3 * np.sqrt(dp), rel=1e-9)
+
+
+def test_circuit_sweep_runs_from_the_command_line(tmp_path):
+    """The shipped supply-side sweep, smoke-sized: every scenario succeeds, and
+    the minimum supply pressure lies below the relief valve's cracking pressure
+    plus its full-flow override (12 L/min at 2 L/min/bar: 6 bar) and above the
+    accumulator's lowest precharge."""
+    out = tmp_path / "run"
+    assert main(["run", "sweeps/supply_side.toml", "--smoke", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"]["per_model"]["rig"] == {"success": summary["n_scenarios"]}
+    low = summary["headline"]["supply_min"]
+    assert 6e6 < low["min"] and low["max"] < 16e6 + 6e5
+
+
+def test_a_sweep_names_an_unknown_circuit_parameter(tmp_path):
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(textwrap.dedent(f"""
+        [parameters]
+        [models.rig]
+        builder = "circuit"
+        circuit = "{(__import__('pathlib').Path(SHIPPED).resolve())}"
+        [solver]
+        name = "tsit5"
+        rtol = 1e-6
+        atol = 1e-8
+        max_steps = 1000
+        [time]
+        periods = 2
+        points_per_period = 16
+        metric_periods = 1
+        [[axes]]
+        name = "x"
+        path = "elements.relief.cracking"
+        values = [1.0, 2.0]
+    """))
+    with pytest.raises(ConfigError, match=r"axes\[0\].path: unknown parameter "
+                                          r"'elements.relief.cracking'; expected one of: .*"
+                                          r"elements.relief.cracking_pressure"):
+        load_config(cfg)
