@@ -1,0 +1,136 @@
+"""Linearisation by autodiff against the thesis's closed forms (3.9)–(3.10), an
+equilibrium against the relief valve's static characteristic, and a frequency
+response against simulated small-amplitude sines."""
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hydrajax.components import (
+    Constant,
+    DoubleActingCylinder,
+    MassSpringDamper,
+    Sine,
+    UnifiedProportionalValve,
+)
+from hydrajax.components.circuit import (
+    CylinderActuator,
+    DirectionalValve,
+    FixedDisplacementPump,
+    Fluid,
+    HydraulicMotor,
+    Node,
+    PressureSource,
+    ReliefValve,
+)
+from hydrajax.components.loads.rotary_inertia import RotaryInertia
+from hydrajax.kernel.simulate import simulate
+from hydrajax.kernel.solver import SolverSettings
+from hydrajax.systems import Circuit
+from hydrajax.workflows.linearisation import (
+    OperatingPointError,
+    equilibrium,
+    linearise,
+)
+
+PS = 16e6
+ALPHA, STROKE, LAP = 10e-6, 10e-3, 0.5e-3
+AREA, VT, BETA, MASS, LEAK = 5.8e-4, 40e-6, 610e6, 20.0, 1.8e-11
+
+
+def _chapter3_constant_volume():
+    valve = UnifiedProportionalValve.symmetric(ALPHA, STROKE, LAP)
+    cyl = DoubleActingCylinder.symmetric(AREA, VT, 0.05, None, LEAK, constant_volume=True)
+    fluid = Fluid(BETA)
+    return Circuit({"A": Node(fluid, PS / 2), "B": Node(fluid, PS / 2)},
+                   {"valve": DirectionalValve(("supply", "tank", "A", "B"), valve, Constant(0.0)),
+                    "cylinder": CylinderActuator(("A", "B"), cyl, MassSpringDamper(MASS))},
+                   rated_pressure=PS,
+                   sources={"supply": PressureSource(PS), "tank": PressureSource(0.0)})
+
+
+def test_chapter3_plant_at_null_has_the_hydraulic_natural_frequency_and_damping():
+    """About null (x_v = 0, P_1 = P_2 = P_S/2) the matched underlapped valve has
+    K_q = 2α√(P_S/2) and K_c = αε/(2√(P_S/2)) (derivatives of eqs. 2.4–2.5), and
+    the load mode of the constant-volume plant is eq. (3.9):
+    ω_h = 2A√(β/(m V_t)), ζ_h = (R_ip + K_c)/A · √(β m/V_t); the velocity
+    response to x_v is (K_q/A)·ω_h²/(s² + 2ζ_h ω_h s + ω_h²), eq. (3.10)."""
+    c = _chapter3_constant_volume()
+    lin = linearise(c, "elements.valve.command.value", "cylinder.v_p")
+    r = math.sqrt(PS / 2)
+    kq, kc = 2 * ALPHA * r, ALPHA * LAP / (2 * r)
+    wh = 2 * AREA * math.sqrt(BETA / (MASS * VT))
+    zh = (LEAK + kc) / AREA * math.sqrt(BETA * MASS / VT)
+    pair = [m for m in lin.modes() if m["pole"].imag > 0]
+    assert len(pair) == 1
+    assert pair[0]["natural_frequency"] == pytest.approx(wh, rel=1e-9)
+    assert pair[0]["damping_ratio"] == pytest.approx(zh, rel=1e-9)
+    f = np.array([0.2, 1.0, 3.0]) * wh / (2 * math.pi)
+    s = 2j * math.pi * f
+    expected = kq / AREA * wh ** 2 / (s ** 2 + 2 * zh * wh * s + wh ** 2)
+    np.testing.assert_allclose(lin.frequency_response(f), expected, rtol=1e-9)
+
+
+def test_equilibrium_of_a_relieved_pump_is_its_static_characteristic():
+    q, pc, g = 1e-4, 10e6, 1e-10
+    c = Circuit({"S": Node(Fluid(1.5e9), 0.0, 1e-4)},
+                {"pump": FixedDisplacementPump(("tank", "S"), q / 100, 100.0),
+                 "relief": ReliefValve(("S", "tank"), pc, g)},
+                rated_pressure=12e6, sources={"tank": PressureSource(0.0)})
+    y = equilibrium(c, jnp.array([pc]))
+    assert float(y[0]) == pytest.approx(pc + q / g, rel=1e-10)
+    lin = linearise(c, "elements.pump.speed", "S", state=y)
+    # δP' = (D δω − G δP)/C: one real pole at −G/C, the static gain D/G
+    cap = 1e-4 / 1.5e9
+    assert lin.poles[0].real == pytest.approx(-g / cap, rel=1e-10)
+    assert lin.frequency_response([0.0])[0].real == pytest.approx((q / 100) / g, rel=1e-10)
+
+
+def test_equilibrium_names_the_state_when_there_is_none():
+    c = Circuit({"S": Node(Fluid(1.5e9), 0.0, 1e-4)},
+                {"pump": FixedDisplacementPump(("tank", "S"), 1e-6, 100.0)},
+                rated_pressure=12e6, sources={"tank": PressureSource(0.0)})
+    with pytest.raises(OperatingPointError, match=r"no equilibrium found for the states \['S'\]"):
+        equilibrium(c)
+
+
+def _valve_motor(command):
+    valve = UnifiedProportionalValve.symmetric(2e-6, 2e-3, 0.2e-3)
+    fluid = Fluid(1.4e9)
+    motor = HydraulicMotor(("A", "B"), 1.6e-6, RotaryInertia(2e-3, 0.02), 1e-12)
+    return Circuit({"A": Node(fluid, PS / 2, 0.3e-3), "B": Node(fluid, PS / 2, 0.3e-3)},
+                   {"valve": DirectionalValve(("supply", "tank", "A", "B"), valve, command),
+                    "motor": motor},
+                   rated_pressure=PS,
+                   sources={"supply": PressureSource(PS), "tank": PressureSource(0.0)})
+
+
+def test_motor_frequency_response_matches_simulated_small_sines():
+    """A proportional valve driving a motor: the amplitude and phase of the
+    speed under a 20 µm sine command (1 % of the spool stroke), fitted over
+    whole periods after the transient, against |H| and arg H of the
+    linearisation at three frequencies (below, near and above the hydraulic
+    resonance)."""
+    lin = linearise(_valve_motor(Constant(0.0)), "elements.valve.command.value",
+                    "motor.omega")
+    pair = [m for m in lin.modes() if m["pole"].imag > 0][0]
+    f_res = pair["natural_frequency"] / (2 * math.pi)
+    amplitude = 20e-6
+    settings = SolverSettings("tsit5", 1e-9, 1e-11, 400_000)
+    for f in (0.3 * f_res, f_res, 3.0 * f_res):
+        c = _valve_motor(Sine(amplitude, f))
+        settle = 12.0 / (pair["damping_ratio"] * pair["natural_frequency"])
+        periods = math.ceil(settle * f) + 4
+        ts = (periods - 4 + np.arange(4 * 64) / 64) / f
+        r = simulate(c, jnp.asarray(np.concatenate([[0.0], ts])), settings)
+        assert int(r.status) == 0
+        w = np.asarray(r.outputs["motor.omega"])[1:]
+        basis = np.stack([np.sin(2 * np.pi * f * ts), np.cos(2 * np.pi * f * ts),
+                          np.ones_like(ts), ts - ts.mean()], axis=1)
+        coef = np.linalg.lstsq(basis, w, rcond=None)[0]
+        simulated = (coef[0] + 1j * coef[1]) / amplitude  # sin → 1, cos → j
+        h = lin.frequency_response([f])[0]
+        assert abs(simulated) == pytest.approx(abs(h), rel=5e-3), f
+        assert np.angle(simulated / h) == pytest.approx(0.0, abs=5e-3), f
