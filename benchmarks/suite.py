@@ -16,7 +16,7 @@ import ch3
 
 #: The suite's sections, in the order they run (``--only`` picks some).
 ORDER = ("ch3", "kernel", "lockstep", "levers", "saves", "scaling", "shard", "sweep", "ray",
-         "fit", "actuator", "ch5", "diagnose")
+         "fit", "actuator", "ch5", "diagnose", "circuit")
 
 
 @dataclass(frozen=True)

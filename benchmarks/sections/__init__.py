@@ -2,7 +2,7 @@
 registers every one of them in ``suite.SECTIONS``."""
 
 from sections import (  # noqa: F401  (each import registers its section)
-    actuator, ch3_grid, ch5, diagnose, fit, kernel, levers, lockstep, ray_overhead, saves,
+    actuator, ch3_grid, ch5, circuit, diagnose, fit, kernel, levers, lockstep, ray_overhead, saves,
     scaling, shard, sweep)
 from suite import ORDER, SECTIONS
 

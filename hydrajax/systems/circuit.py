@@ -136,11 +136,6 @@ class Circuit(AbstractSystem):
             raise KeyError(f"Circuit: no state {name!r}; the states are {list(names)}")
         return names.index(name)
 
-    def _pressures(self, y):
-        n = len(self.node_order)
-        src = [jnp.asarray(self.sources[s].pressure, float) for s in self.source_order]
-        return jnp.concatenate([y[:n], jnp.stack(src)]) if src else y[:n]
-
     def _element_state(self, y, k):
         a, b = self.state_slices[k]
         return y[a:b]
@@ -150,55 +145,91 @@ class Circuit(AbstractSystem):
     def initial_state(self):
         p0 = jnp.stack([jnp.asarray(self.nodes[n].initial_pressure, float)
                         for n in self.node_order])
-        p_all = self._pressures(p0)
+        p_all = self._port_pressures(p0)
         parts = [p0]
         for k, name in enumerate(self.element_order):
             parts.append(self.elements[name].initial_internal_state(
-                p_all[jnp.asarray(self.port_index[k])]))
+                jnp.stack([p_all[i] for i in self.port_index[k]])))
         return jnp.concatenate(parts)
+
+    def _port_pressures(self, y):
+        """The pressure of every node and source, as a list of scalars (static
+        indices: the assembly below sums per node in Python, with no scatter)."""
+        n = len(self.node_order)
+        return ([y[i] for i in range(n)]
+                + [jnp.asarray(self.sources[s].pressure, float) for s in self.source_order])
+
+    def _per_node(self, contributions):
+        """Σ of per-port values for every node: ``contributions`` maps element
+        position k → values at its ports (or None); returns a list over the
+        nodes (None where nothing contributes)."""
+        n = len(self.node_order)
+        acc = [None] * n
+        for k, values in contributions.items():
+            if values is None:
+                continue
+            for j, i in enumerate(self.port_index[k]):
+                if i < n:
+                    acc[i] = values[j] if acc[i] is None else acc[i] + values[j]
+        return acc
 
     def node_volumes(self, y):
         """V_i of every node [m³] at state y (own volume + what the elements hold)."""
-        n_all = len(self.node_order) + len(self.source_order)
-        volume = jnp.zeros((n_all,))
+        held = self._per_node({k: self.elements[name].port_volumes(self._element_state(y, k))
+                               for k, name in enumerate(self.element_order)})
+        own = [jnp.asarray(self.nodes[m].volume, float) for m in self.node_order]
+        return jnp.stack([o if h is None else o + h for o, h in zip(own, held)])
+
+    def _balance(self, t, y):
+        """Per node: (net inflow, dP/dt per unit inflow) as lists of scalars, the
+        flows into the sources, and the elements' internal state rates."""
+        n = len(self.node_order)
+        p_all = self._port_pressures(y)
+        flows, extra, held, rates = {}, {}, {}, []
         for k, name in enumerate(self.element_order):
             el = self.elements[name]
-            volume = volume.at[jnp.asarray(self.port_index[k])].add(
-                el.port_volumes(self._element_state(y, k)))
-        own = jnp.stack([jnp.asarray(self.nodes[n].volume, float) for n in self.node_order])
-        return own + volume[:len(self.node_order)]
+            pk = jnp.stack([p_all[i] for i in self.port_index[k]])
+            zk = self._element_state(y, k)
+            flows[k], dz = el.rates(t, pk, zk)
+            extra[k] = el.port_compliances(pk)
+            held[k] = el.port_volumes(zk)
+            rates.append(dz)
+        inflow = self._per_node(flows)
+        stiffness = []  # dP/dt per unit net inflow: β_eff/V, or 1/(V/β_eff + C)
+        for i, (m, h, c) in enumerate(zip(self.node_order, self._per_node(held),
+                                          self._per_node(extra))):
+            node = self.nodes[m]
+            volume = jnp.asarray(node.volume, float) if h is None else node.volume + h
+            beta = node.fluid.effective_bulk_modulus(p_all[i])
+            stiffness.append(beta / volume if c is None else 1.0 / (volume / beta + c))
+        to_sources = []
+        for j in range(len(self.source_order)):
+            q = [flows[k][jj] for k in flows for jj, i in enumerate(self.port_index[k])
+                 if i == n + j]
+            to_sources.append(sum(q[1:], q[0]) if q else jnp.zeros(()))
+        zero = jnp.zeros(())
+        return ([zero if q is None else q for q in inflow], stiffness, to_sources,
+                jnp.concatenate(rates) if rates else jnp.zeros((0,)))
 
     def node_balance(self, t, y):
         """(inflow, compliance, element rates): the net flow into every node and
         source [m³/s], every node's total compliance V/β_eff + C [m³/Pa], and the
         internal state rates of the elements (concatenated)."""
-        n = len(self.node_order)
-        p_all = self._pressures(y)
-        inflow = jnp.zeros(p_all.shape)
-        extra = jnp.zeros(p_all.shape)
-        rates = []
-        for k, name in enumerate(self.element_order):
-            el, idx = self.elements[name], jnp.asarray(self.port_index[k])
-            q, dz = el.rates(t, p_all[idx], self._element_state(y, k))
-            inflow = inflow.at[idx].add(q)
-            extra = extra.at[idx].add(el.port_compliances(p_all[idx]))
-            rates.append(dz)
-        p = y[:n]
-        beta = jnp.stack([self.nodes[m].fluid.effective_bulk_modulus(p[i])
-                          for i, m in enumerate(self.node_order)])
-        compliance = self.node_volumes(y) / beta + extra[:n]
-        return inflow, compliance, (jnp.concatenate(rates) if rates else jnp.zeros((0,)))
+        inflow, stiffness, to_sources, rates = self._balance(t, y)
+        return jnp.stack(inflow + to_sources), 1.0 / jnp.stack(stiffness), rates
 
     def vapour_pressures(self):
         return jnp.stack([jnp.asarray(self.nodes[m].fluid.vapour_pressure, float)
                           for m in self.node_order])
 
     def vector_field(self, t, y):
-        n = len(self.node_order)
-        inflow, compliance, rates = self.node_balance(t, y)
-        dp = inflow[:n] / compliance
-        floor = (y[:n] <= self.vapour_pressures()) & (dp < 0)
-        return jnp.concatenate([jnp.where(floor, 0.0, dp), rates])
+        inflow, stiffness, _, rates = self._balance(t, y)
+        dp = []
+        for i, m in enumerate(self.node_order):
+            rate = stiffness[i] * inflow[i]
+            floor = (y[i] <= self.nodes[m].fluid.vapour_pressure) & (rate < 0)
+            dp.append(jnp.where(floor, 0.0, rate))
+        return jnp.concatenate([jnp.stack(dp), rates])
 
     def state_scale(self):
         n = len(self.node_order)
@@ -214,10 +245,11 @@ class Circuit(AbstractSystem):
         vapour pressure floor, else 0.0)."""
         n = len(self.node_order)
         out = {f"{m}.P": y[i] for i, m in enumerate(self.node_order)}
-        p_all = self._pressures(y)
+        p_all = self._port_pressures(y)
         for k, name in enumerate(self.element_order):
-            el, idx = self.elements[name], jnp.asarray(self.port_index[k])
-            for key, value in el.outputs(t, p_all[idx], self._element_state(y, k)).items():
+            el = self.elements[name]
+            pk = jnp.stack([p_all[i] for i in self.port_index[k]])
+            for key, value in el.outputs(t, pk, self._element_state(y, k)).items():
                 out[f"{name}.{key}"] = value
         inflow, _, _ = self.node_balance(t, y)
         for i, s in enumerate(self.source_order):

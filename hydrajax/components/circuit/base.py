@@ -68,12 +68,14 @@ class AbstractElement(eqx.Module):
         and the internal state rates."""
 
     def port_volumes(self, z):
-        """Fluid volume the element holds in each port's node [m³]."""
-        return jnp.zeros((len(self.port_roles),))
+        """Fluid volume the element holds in each port's node [m³], or None
+        (the default) for an element that holds none."""
+        return None
 
     def port_compliances(self, pressures):
-        """Extra compliance dV/dP at each port's node [m³/Pa]."""
-        return jnp.zeros((len(self.port_roles),))
+        """Extra compliance dV/dP at each port's node [m³/Pa], or None (the
+        default) for an element that adds none."""
+        return None
 
     def outputs(self, t, pressures, z) -> dict:
         """Derived quantities of this element (dict of scalars, SI)."""

@@ -52,9 +52,10 @@ class Fluid(eqx.Module):
               f"< air_pressure_floor = {self.air_pressure_floor} Pa")
 
     def effective_bulk_modulus(self, pressure):
-        """β_eff(P) [Pa]."""
-        return 1.0 / (1.0 / self.bulk_modulus
-                      + self.air_content / jnp.maximum(pressure, self.air_pressure_floor))
+        """β_eff(P) [Pa], written β/(1 + β X_air/max(P, P_floor)) so that it is β
+        exactly when X_air = 0."""
+        return self.bulk_modulus / (1.0 + self.bulk_modulus * self.air_content
+                                    / jnp.maximum(pressure, self.air_pressure_floor))
 
     @property
     def wave_speed(self):
