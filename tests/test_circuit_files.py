@@ -152,3 +152,44 @@ def test_a_sweep_names_an_unknown_circuit_parameter(tmp_path):
                                           r"'elements.relief.cracking'; expected one of: .*"
                                           r"elements.relief.cracking_pressure"):
         load_config(cfg)
+
+
+def test_shipped_motor_drive_settles_at_the_speed_of_its_flow_and_torque_balance():
+    """sweeps/circuits/motor_drive.toml after the step (x = 2 mm, supply lands
+    open x + ε): the valve's P→A and B→T flows and the motor's D ω + C_l Δp are
+    one flow, so P_A = P_S − P_B, and D (P_A − P_B) = b ω + T_c tanh(ω/ω_s);
+    ω solved here by bisection on those three equations."""
+    from scipy.optimize import brentq
+
+    from hydrajax.kernel.simulate import simulate
+    from hydrajax.kernel.solver import SolverSettings
+
+    netlist, _ = read_circuit_file("sweeps/circuits/motor_drive.toml")
+    c = netlist.build()
+    r = simulate(c, jnp.linspace(0.0, 4.0, 3), SolverSettings("tsit5", 1e-9, 1e-11, 400_000))
+    assert int(r.status) == 0
+    ps, alpha, opening = 16e6, 4e-6, 2e-3 + 0.05e-3
+    d, b, tc, ws, cl = 10e-6 / (2 * np.pi), 0.02, 1.0, 0.5, 2e-13
+
+    def residual(w):
+        dp = (b * w + tc * np.tanh(w / ws)) / d
+        pb = (ps - dp) / 2
+        return alpha * opening * np.sqrt(pb) - d * w - cl * dp
+
+    expected = brentq(residual, 1.0, 100.0, xtol=1e-12)
+    assert float(r.final_state[c.state_index("motor.omega")]) == pytest.approx(expected, rel=1e-6)
+
+
+def test_shipped_counterbalance_circuit_holds_the_load_until_the_valve_moves():
+    """Before the spool moves (t < 0.5 s) the load hangs on the counterbalance
+    valve: the piston stays and the cap pressure is m g/A_cap."""
+    from hydrajax.kernel.simulate import simulate
+    from hydrajax.kernel.solver import SolverSettings
+
+    netlist, _ = read_circuit_file("sweeps/circuits/counterbalance.toml")
+    c = netlist.build()
+    r = simulate(c, jnp.linspace(0.0, 0.45, 2), SolverSettings("tsit5", 1e-9, 1e-11, 400_000))
+    assert int(r.status) == 0
+    assert float(r.final_state[c.state_index("cylinder.x_p")]) == pytest.approx(0.2, abs=1e-7)
+    assert float(r.final_state[c.state_index("cap")]) == pytest.approx(2000 * 9.81 / 3.117e-3,
+                                                                       rel=1e-4)

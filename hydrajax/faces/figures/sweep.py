@@ -97,7 +97,7 @@ def _fmt(value, unit) -> str:
     value = np.asarray(value)
     if value.dtype.kind == "U":
         return str(value)
-    return f"{float(value):.4g} {unit}".strip()
+    return f"{float(value):.4g}{unit_suffix(unit)}"
 
 
 def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
