@@ -19,7 +19,7 @@ P = dict(
     beta=1.5e9, rho=870.0, mu=0.03,
     displacement=1.0e-5 / (2 * math.pi), speed=150.0, pump_leak=2.0e-13,
     cracking=10.0e6, gradient=2.4e-10, tau=5.0e-3,
-    gas_volume=0.5e-3, precharge=5.0e6, n=1.4, p_atm=101325.0,
+    gas_volume=0.5e-3, precharge=5.0e6, n=1.4, p_atm=101325.0, precharge_width=1.0e4,
     v_s=1.0e-4, v_l=1.0e-5,
     length=2.0, diameter=0.012, segments=3,
     k_out=3.5e-8,
@@ -28,11 +28,16 @@ P = dict(
 
 
 def accumulator_compliance(p):
-    if p <= P["precharge"]:
-        return 0.0
-    pa = p + P["p_atm"]
+    """dV_fluid/dP of the gas law p V^n = const with the node pressure floored
+    smoothly at the precharge, P~ = p0 + w ln(1 + exp((P − p0)/w)) (the
+    documented law; w = 1e4 Pa)."""
+    w = P["precharge_width"]
+    z = (p - P["precharge"]) / w
+    floored = P["precharge"] + w * np.logaddexp(0.0, z)
+    slope = 1.0 / (1.0 + math.exp(-z)) if z > -700 else 0.0
+    pa = floored + P["p_atm"]
     vg = P["gas_volume"] * ((P["precharge"] + P["p_atm"]) / pa) ** (1 / P["n"])
-    return vg / (P["n"] * pa)
+    return vg / (P["n"] * pa) * slope
 
 
 def rhs(t, y):

@@ -96,6 +96,7 @@ def test_check_valve_fully_open_drops_the_orifice_pressure():
 
 
 def test_accumulator_gas_obeys_the_polytropic_law_and_its_compliance_is_the_derivative():
+    """p V_g^n = const above the precharge (P − p_0 >> w, the floor's width)."""
     acc = GasAccumulator(("S",), 1.0e-3, 5.0e6, 1.4)
     p = jnp.array([6.0e6, 9.0e6, 20.0e6])
     vg = jax.vmap(lambda x: acc.gas_state(x)[0])(p)
@@ -106,7 +107,7 @@ def test_accumulator_gas_obeys_the_polytropic_law_and_its_compliance_is_the_deri
     dv = jax.vmap(jax.grad(acc.fluid_volume))(p)
     c = jax.vmap(lambda x: acc.port_compliances(x[None])[0])(p)
     np.testing.assert_allclose(c, dv, rtol=1e-12)
-    assert float(acc.port_compliances(jnp.array([4.0e6]))[0]) == 0.0
+    assert float(acc.port_compliances(jnp.array([4.0e6]))[0]) < 1e-40  # empty below p_0
 
 
 def test_charging_an_accumulator_conserves_the_pumped_volume():
@@ -119,14 +120,16 @@ def test_charging_an_accumulator_conserves_the_pumped_volume():
                 rated_pressure=20e6, sources=TANK)
     r = _final(c, t1)
 
+    def fluid(p):  # isothermal gas, pressure floored smoothly at p0 (width 1e4 Pa)
+        floored = p0 + 1e4 * np.logaddexp(0.0, (p - p0) / 1e4)
+        return v0 * (1 - (p0 + pa) / (floored + pa))
+
     def balance(p):
-        vf = v0 * (1 - (p0 + pa) / (p + pa)) if p > p0 else 0.0
-        return v * (p - p_start) / 1.5e9 + vf - q * t1
+        return v * (p - p_start) / 1.5e9 + fluid(p) - q * t1
 
     expected = brentq(balance, p0, 30e6, xtol=1e-6, rtol=1e-14)
     assert float(r.final_state[0]) == pytest.approx(expected, rel=1e-6)
-    assert float(r.outputs["acc.V_fluid"][-1]) == pytest.approx(
-        v0 * (1 - (p0 + pa) / (expected + pa)), rel=1e-5)
+    assert float(r.outputs["acc.V_fluid"][-1]) == pytest.approx(fluid(expected), rel=1e-5)
 
 
 def test_motor_steady_speed_and_pressure_follow_from_displacement_and_damping():
@@ -349,3 +352,34 @@ def test_a_node_above_the_rated_pressure_stops_the_solve_with_a_status():
     assert int(r.status) == Status.PRESSURE_OUT_OF_RANGE
     # the solve stops at the end of the step that crossed P_rated + 10 %
     assert float(r.final_state[0]) > 1.1e6 and float(r.t_final) < 1.0
+
+
+# -- fitting a circuit's parameters by path ----------------------------------------
+
+def test_fit_recovers_relief_and_accumulator_parameters_from_an_independent_record():
+    """The supply circuit's pressure at S, simulated by the independent
+    right-hand side (scipy LSODA) with 20 kPa of noise, fitted for the relief
+    valve's flow gradient and the accumulator's precharge from starts 30 % off:
+    both land within three standard errors of the truth."""
+    from hydrajax.workflows.fitting import FitParameter, FitSettings, fit, time_series_channel
+
+    ts = np.linspace(0.05, 2.5, 50)
+    ref = solve_ivp(ic.rhs, (0.0, 2.5), ic.initial_state(), method="LSODA", t_eval=ts,
+                    rtol=1e-10, atol=1e-12)
+    sigma = 2e4
+    observed = ref.y[0] + sigma * np.random.default_rng(3).standard_normal(ts.size)
+    truth = {"G": ic.P["gradient"], "p0": ic.P["precharge"]}
+    c = eqx.tree_at(lambda s: (s.elements["relief"].flow_gradient,
+                               s.elements["acc"].precharge_pressure),
+                    _supply_side(), (1.3 * truth["G"], 0.7 * truth["p0"]))
+    params = [FitParameter("G", "elements.relief.flow_gradient", 1e-11, 1e-8, "log",
+                           "m^3/(s Pa)"),
+              FitParameter("p0", "elements.acc.precharge_pressure", 1e6, 9e6, "log", "Pa")]
+    channel = time_series_channel("S", ts, observed, sigma,
+                                  SolverSettings("tsit5", 1e-8, 1e-9, 100_000), unit="Pa")
+    result = fit(c, params, [channel], FitSettings(1e-8, 1e-8, 50))
+    assert bool(result.converged)
+    for j, name in enumerate(("G", "p0")):
+        est, se = float(result.estimates[j]), float(result.standard_errors[j])
+        assert abs(est - truth[name]) < 3 * se, (name, est, se)
+        assert abs(est / truth[name] - 1) < 0.01, name

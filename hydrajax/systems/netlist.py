@@ -167,9 +167,11 @@ KINDS: dict[str, Kind] = {
         "gas_volume": ("m^3", NEEDED, "V_0"),
         "precharge_pressure": ("Pa", NEEDED, "p_0"),
         "polytropic_exponent": ("1", 1.4, "n"),
-        "atmospheric_pressure": ("Pa", 101325.0, "p_a")},
+        "atmospheric_pressure": ("Pa", 101325.0, "p_a"),
+        "precharge_width": ("Pa", 1.0e4, "w, smoothing of the precharge floor")},
         lambda p, v, s, f, c: GasAccumulator(p, v["gas_volume"], v["precharge_pressure"],
-                                             v["polytropic_exponent"], v["atmospheric_pressure"])),
+                                             v["polytropic_exponent"], v["atmospheric_pressure"],
+                                             v["precharge_width"])),
     "line": Kind(Line, {
         "length": ("m", NEEDED, "ℓ"),
         "diameter": ("m", NEEDED, "d, bore"),

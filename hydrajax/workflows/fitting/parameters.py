@@ -187,7 +187,7 @@ def _getter(parsed):
     def get(model):
         obj = model
         for k, (name, idx) in enumerate(parsed):
-            obj = getattr(obj, name)
+            obj = obj[name] if isinstance(obj, dict) else getattr(obj, name)
             if k < len(parsed) - 1:
                 for i in idx:
                     obj = obj[i]
@@ -303,6 +303,14 @@ def _resolve_leaf(model, path, name):
     obj = model
     walked = []
     for k, (seg, idx) in enumerate(parsed):
+        if isinstance(obj, dict):  # a circuit's nodes or elements, by name
+            if seg not in obj:
+                where = ".".join(walked) or type(model).__name__
+                raise ParameterError(f"FitParameter(name={name!r}): target {path!r}: {where} "
+                                     f"has no entry {seg!r}; entries: {list(obj)}")
+            obj = obj[seg]
+            walked.append(seg)
+            continue
         if not hasattr(obj, seg):
             fields = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
             where = ".".join(walked) or type(model).__name__
