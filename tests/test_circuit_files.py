@@ -65,7 +65,7 @@ def test_units_are_converted_and_the_relief_pressure_is_the_closed_form():
      "rig.toml: circuit.elements.relief.outlet: expected the name of a node or source "
      "(S, tank) (got 'drain')"),
     ({"nodes__S__volume": None},
-     "rig.toml: circuit.(structure): Circuit: node 'S' has volume 0 m³"),
+     "rig.toml: circuit: node 'S' has volume 0 m³"),
     ({"elements__relief__cracking_pressure": "8 m"},
      "rig.toml: circuit.elements.relief.cracking_pressure: expected a quantity convertible "
      "to Pa (got '8 m'"),

@@ -11,6 +11,8 @@ Side by side, each unaware of the others except through the layers below:
   lacks (score tests, refits, BIC, held-out confirmation);
 * :mod:`.diagnosis` — that search on rig time series and servovalve bench curves,
   with the effect library and an independent record generator;
+* :mod:`.linearisation` — operating points, (A, B, C, D) by autodiff, poles and
+  frequency responses of any system (a circuit too);
 * :mod:`.actuator` — the grey-box fit of a sampled actuator record;
 * :mod:`.valve_accuracy` — how accurate the simplified valve model is (thesis
   Chapter 3);

@@ -113,9 +113,12 @@ def read_circuit(table, file: str | Path, prefix: str = "circuit.") -> tuple[Net
     try:
         netlist.build()
     except (CircuitError, ParameterError) as err:
-        path = str(err).split(":", 1)[0] if str(err).startswith(("elements.", "nodes.",
-                                                                  "fluid")) else ""
-        out.add(path or "(structure)", str(err).split(": ", 1)[-1] if path else str(err))
+        text = str(err)
+        if text.startswith(("elements.", "nodes.", "fluid")):
+            path, message = text.split(": ", 1)
+            out.add(path, message)
+        else:
+            out.lines.append(f"{file}: {prefix.rstrip('.')}: {text.removeprefix('Circuit: ')}")
         raise ConfigError("\n".join(out.lines)) from None
     return netlist, extra
 
