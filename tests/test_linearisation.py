@@ -134,3 +134,102 @@ def test_motor_frequency_response_matches_simulated_small_sines():
         h = lin.frequency_response([f])[0]
         assert abs(simulated) == pytest.approx(abs(h), rel=5e-3), f
         assert np.angle(simulated / h) == pytest.approx(0.0, abs=5e-3), f
+
+
+def test_frequency_response_sweep_metric_is_eq_3_10_for_every_mass(tmp_path):
+    """A sweep over the load mass with a ``frequency_response`` metric (the
+    velocity response to the spool command of the Chapter 3 plant at null, as
+    an inline circuit): every scenario's magnitudes are |(K_q/A) ω_h²/(s² +
+    2ζ_h ω_h s + ω_h²)| of eq. (3.10) with that mass, and the Bode figure (a
+    metrics figure over the frequency dimension) is written."""
+    import textwrap
+
+    import xarray as xr
+
+    from hydrajax.faces.cli import main
+
+    freqs = [10.0, 50.0, 100.0, 150.0, 200.0, 300.0]
+    cfg = tmp_path / "bode.toml"
+    cfg.write_text(textwrap.dedent(f"""
+        [parameters]
+        [models.plant]
+        builder = "circuit"
+        [models.plant.circuit]
+        rated_pressure = {PS}
+        period = 0.1
+        [models.plant.circuit.fluid]
+        bulk_modulus = {BETA}
+        [models.plant.circuit.sources]
+        supply = {PS}
+        tank = 0.0
+        [models.plant.circuit.nodes.A]
+        initial_pressure = {PS / 2}
+        [models.plant.circuit.nodes.B]
+        initial_pressure = {PS / 2}
+        [models.plant.circuit.elements.valve]
+        kind = "directional_valve"
+        P = "supply"
+        T = "tank"
+        A = "A"
+        B = "B"
+        flow_coefficient = {ALPHA}
+        spool_stroke = {STROKE}
+        lap_PA = {LAP}
+        lap_PB = {LAP}
+        lap_AT = {LAP}
+        lap_BT = {LAP}
+        command = {{ kind = "constant", value = 0.0 }}
+        [models.plant.circuit.elements.cylinder]
+        kind = "cylinder"
+        A = "A"
+        B = "B"
+        area_A = {AREA}
+        area_B = {AREA}
+        volume_A = {VT / 2}
+        volume_B = {VT / 2}
+        stroke = 0.01
+        leakage_coefficient = {LEAK}
+        mass = {MASS}
+        [solver]
+        name = "tsit5"
+        rtol = 1e-6
+        atol = 1e-8
+        max_steps = 10000
+        [time]
+        periods = 2
+        points_per_period = 16
+        metric_periods = 1
+        [[axes]]
+        name = "mass"
+        path = "elements.cylinder.mass"
+        values = [10.0, 20.0, 40.0]
+        [metrics.gain]
+        kind = "frequency_response"
+        model = "plant"
+        input = "elements.valve.command"
+        input_unit = "m"
+        output = "cylinder.v_p"
+        frequencies = {freqs}
+        [[outputs.figures]]
+        kind = "metrics"
+        file = "bode"
+        metrics = ["gain"]
+        x = "gain_frequency"
+        lines = "mass"
+        logx = true
+        logy = true
+    """))
+    out = tmp_path / "run"
+    assert main(["run", str(cfg), "--out", str(out)]) == 0
+    ds = xr.open_zarr(out / "results.zarr")
+    assert ds["gain"].dims == ("mass", "gain_frequency")
+    assert ds["gain"].attrs["units"] == "(m/s)/(m)"
+    r = math.sqrt(PS / 2)
+    kq, kc = 2 * ALPHA * r, ALPHA * LAP / (2 * r)
+    s = 2j * np.pi * np.asarray(freqs)
+    for i, m in enumerate((10.0, 20.0, 40.0)):
+        wh = 2 * AREA * math.sqrt(BETA / (m * VT))
+        zh = (LEAK + kc) / AREA * math.sqrt(BETA * m / VT)
+        expected = np.abs(kq / AREA * wh ** 2 / (s ** 2 + 2 * zh * wh * s + wh ** 2))
+        np.testing.assert_allclose(ds["gain"].values[i], expected, rtol=1e-9)
+    assert (out / "figures" / "bode.png").is_file()

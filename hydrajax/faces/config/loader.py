@@ -15,6 +15,7 @@ import pydantic
 
 # the studies register the builders, metric kinds and analyses their configs name
 from ...workflows import bulk_modulus_robustness as _robustness, valve_accuracy as _accuracy  # noqa: F401
+from ...workflows.linearisation import metric as _frequency_response  # noqa: F401
 from ...workflows.sweep import (
     Axis,
     MetricSpec,
@@ -28,7 +29,7 @@ from ...workflows.sweep import (
 from ...workflows.sweep.analyses import analysis_names
 from ...workflows.sweep.engine import validate
 from ...workflows.sweep.grid import expand
-from ...workflows.sweep.metrics import get_metric, metric_names
+from ...workflows.sweep.metrics import AbstractSystemMetric, get_metric, metric_names
 from ...workflows.sweep.models import REQUIRED, get_model, model_names
 from ...workflows.sweep.models.circuit import CircuitModelBuilder
 from ...workflows.sweep.scenario import _output_units, variable_info
@@ -358,7 +359,10 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
             errors.lines += error_lines(err, kind.options, path, prefix=f"{key}.",
                                         also_allowed=("kind",))
             continue
-        for model, output in kind.needs(opts):
+        read = [model for model, _ in kind.needs(opts)]
+        if isinstance(kind, AbstractSystemMetric):
+            read.append(kind.model(opts))
+        for model in read:
             if model not in model_names_:
                 errors.add(key, f"model {model!r} is not one of the configured models "
                                 f"({', '.join(model_names_)})")
@@ -427,8 +431,10 @@ def _check_outputs(spec: SweepSpec, cfg: SweepConfig, errors: _Errors) -> None:
             for j, m in enumerate(f.metrics):
                 if m not in info:
                     errors.add(f"{key}.metrics[{j}]", f"a result variable (got {m!r})")
-            if f.x not in axis_names and f.x not in info:
-                errors.add(f"{key}.x", f"an axis name or result variable (got {f.x!r})")
+            extra = {d for m in f.metrics if m in info for d in info[m].dims}
+            if f.x not in axis_names and f.x not in info and f.x not in extra:
+                dims = f", or a dimension of the metrics ({', '.join(sorted(extra))})" if extra else ""
+                errors.add(f"{key}.x", f"an axis name or result variable{dims} (got {f.x!r})")
             if f.lines is not None and f.lines not in axis_names:
                 errors.add(f"{key}.lines", f"an axis name ({', '.join(axis_names)}) (got {f.lines!r})")
         else:

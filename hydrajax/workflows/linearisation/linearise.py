@@ -24,6 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
+from ...components.inputs.base import AbstractSignal
+from ...components.inputs.constant import Constant
 from ...systems.base import AbstractSystem
 from .paths import get_path, set_path
 
@@ -114,33 +116,61 @@ class LinearModel:
         """H(j 2π f) = C (j 2π f I − A)⁻¹ B + D for each f [Hz] (complex,
         [output unit]/[input unit])."""
         f = np.atleast_1d(np.asarray(frequencies_hz, float))
-        n = self.A.shape[0]
-        return np.array([self.C @ np.linalg.solve(2j * np.pi * fk * np.eye(n) - self.A, self.B)
-                         + self.D for fk in f])
+        return np.asarray(frequency_response_of(self.A, self.B, self.C, self.D, f))
+
+
+def _input_setter(system, input: str, t):
+    """(u0, f(u) -> the system with input u): a scalar parameter, or a signal
+    (a valve's command) replaced by a constant at its value at t."""
+    leaf = get_path(system, input)
+    if isinstance(leaf, AbstractSignal):
+        return jnp.asarray(leaf(t), float), lambda u: set_path(system, input, Constant(u))
+    u0 = jnp.asarray(leaf, float)
+    if u0.ndim != 0:
+        raise ValueError(f"input {input!r} is not a scalar parameter or a signal "
+                         f"(shape {u0.shape})")
+    return u0, lambda u: set_path(system, input, u)
+
+
+def jacobians(system: AbstractSystem, input: str, output: str, state, t=0.0):
+    """(A, B, C, D) as JAX arrays (traceable: usable inside ``jit``/``vmap``)."""
+    u0, with_input = _input_setter(system, input, t)
+
+    def f(y, u):
+        return with_input(u).vector_field(t, y)
+
+    def g(y, u):
+        return _output(with_input(u), output)(t, y)
+
+    a, b = jax.jacfwd(f, argnums=(0, 1))(state, u0)
+    c, d = jax.jacfwd(g, argnums=(0, 1))(state, u0)
+    return a, b, c, d
+
+
+def frequency_response_of(a, b, c, d, frequencies_hz):
+    """H(j2πf) = C (j2πf I − A)⁻¹ B + D for each f [Hz] (traceable, complex)."""
+    n = a.shape[0]
+    eye = jnp.eye(n)
+    f = jnp.atleast_1d(jnp.asarray(frequencies_hz, float))
+
+    def one(fk):
+        return c @ jnp.linalg.solve(2j * jnp.pi * fk * eye - a, b.astype(complex)) + d
+
+    return jax.vmap(one)(f)
 
 
 def linearise(system: AbstractSystem, input: str, output: str, state=None,
               t: float = 0.0) -> LinearModel:
-    """The :class:`LinearModel` of ``system`` from the parameter at path ``input``
-    to the state or output named ``output``, about ``state`` (default: the
-    initial state; see :func:`equilibrium`)."""
+    """The :class:`LinearModel` of ``system`` from the input at path ``input`` to
+    the state or output named ``output``, about ``state`` (default: the initial
+    state; see :func:`equilibrium`). The input is a scalar parameter (a pump's
+    speed, a source's pressure), or a signal (a valve's command: the input is
+    its value, held at its value at t)."""
     y = jnp.asarray(system.initial_state() if state is None else state, float)
-    u0 = jnp.asarray(get_path(system, input), float)
-    if u0.ndim != 0:
-        raise ValueError(f"input {input!r} is not a scalar parameter (shape {u0.shape})")
     names = list(system.state_names)
     if output not in names and output not in system.outputs(t, y):
         raise KeyError(f"output {output!r}: expected a state ({', '.join(names)}) or an "
                        f"output ({', '.join(system.outputs(t, y))})")
-
-    def f(y, u):
-        return set_path(system, input, u).vector_field(t, y)
-
-    def g(y, u):
-        s = set_path(system, input, u)
-        return _output(s, output)(t, y)
-
-    a, b = jax.jacfwd(f, argnums=(0, 1))(y, u0)
-    c, d = jax.jacfwd(g, argnums=(0, 1))(y, u0)
+    a, b, c, d = jacobians(system, input, output, y, t)
     return LinearModel(np.asarray(a), np.asarray(b), np.asarray(c), float(d),
                        tuple(names), input, output, np.asarray(y))

@@ -27,6 +27,7 @@ from ...kernel.program_cache import compile_program
 from ...kernel.status import describe as describe_status
 from .analyses import ANALYSES, apply_analyses
 from .grid import Grid, expand
+from .metrics import AbstractSystemMetric, get_metric
 from .models import get_model
 from .scenario import (
     _model_params,
@@ -395,6 +396,11 @@ def assemble(plan: SweepPlan, raw: dict, digest: str):
             coords[a.name] = (a.name, np.asarray(labels, dtype=str), {"description": "named set"})
             for path, vals, unit in zip(a.paths, a.values, a.units):
                 coords[path] = (a.name, np.asarray(vals), {"units": unit, "path": path})
+    for ms in spec.metrics:
+        kind = get_metric(ms.kind)
+        if isinstance(kind, AbstractSystemMetric):
+            for dim, (values, unit, what) in kind.extra_dims(ms.name, ms.options).items():
+                coords[dim] = (dim, np.asarray(values), {"units": unit, "description": what})
     if spec.traces:
         ppp = spec.time.points_per_period
         coords["phase"] = ("phase", np.arange(ppp + 1) / ppp,

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 
 from ...kernel import SolverSettings, Status, ToleranceWarning, simulate
-from .metrics import get_metric
+from .metrics import AbstractSystemMetric, get_metric
 from .models import get_model
 from .spec import SweepSpec
 
@@ -109,6 +109,11 @@ def variable_info(spec: SweepSpec) -> dict[str, VariableInfo]:
     units = _output_units(spec)
     for ms in spec.metrics:
         kind = get_metric(ms.kind)
+        if isinstance(kind, AbstractSystemMetric):
+            info[ms.name] = VariableInfo(kind.unit(ms.options, units), kind.describe(ms.options),
+                                         tuple(kind.extra_dims(ms.name, ms.options)),
+                                         symbol=kind.symbol(ms.options))
+            continue
         info[ms.name] = VariableInfo(kind.unit(ms.options, units), kind.describe(ms.options),
                                      symbol=kind.symbol(ms.options))
         info[f"periodicity_{ms.name}"] = VariableInfo(
@@ -198,11 +203,11 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
     def primal(theta, fixed):
         result = {}
         last, previous = {}, {}
-        ok = {}
+        ok, systems = {}, {}
         for m in spec.models:
             builder = get_model(m.builder)
             p = _model_params(spec, m, theta, fixed)
-            system = builder.build(p)
+            system = systems[m.name] = builder.build(p)
             f = builder.excitation_frequency(p)
             ts = saved / (ppp * f)
             res = simulate(system, ts, settings, adjoint=adjoint)
@@ -220,6 +225,10 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
             result[name] = jnp.asarray(d.value, float)
         for ms in spec.metrics:
             kind = get_metric(ms.kind)
+            if isinstance(kind, AbstractSystemMetric):
+                result[ms.name] = jnp.asarray(
+                    kind.evaluate(ms.options, systems[kind.model(ms.options)]), float)
+                continue
             good = jnp.all(jnp.stack([ok[mod] for mod, _ in kind.needs(ms.options)]))
             value = kind(ms.options, last)
             before = kind(ms.options, previous)

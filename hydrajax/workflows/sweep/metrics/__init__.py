@@ -7,6 +7,7 @@ from . import errors as errors  # noqa: F401  (registers its kinds)
 from . import saturation as saturation  # noqa: F401  (fraction_at_limit)
 from .base import (
     AbstractMetric as AbstractMetric,
+    AbstractSystemMetric as AbstractSystemMetric,
     MetricOptions as MetricOptions,
     get_metric as get_metric,
     metric_names as metric_names,

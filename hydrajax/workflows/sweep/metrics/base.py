@@ -48,6 +48,32 @@ class AbstractMetric(abc.ABC):
         return ""
 
 
+class AbstractSystemMetric(AbstractMetric):
+    """A metric of a model's system itself, not of its simulated signals (a
+    frequency response of the linearised system). ``evaluate`` is traced
+    inside the scenario function, on the system the scenario builds; it may
+    return an array along the dimensions of :meth:`extra_dims`."""
+
+    def needs(self, opts):
+        return []
+
+    def __call__(self, opts, signals):
+        raise TypeError(f"{type(self).__name__} is evaluated on the system, not on signals")
+
+    @abc.abstractmethod
+    def model(self, opts: MetricOptions) -> str:
+        """The model whose system is evaluated."""
+
+    @abc.abstractmethod
+    def evaluate(self, opts: MetricOptions, system):
+        """The metric (a scalar, or an array along ``extra_dims``)."""
+
+    def extra_dims(self, name: str, opts: MetricOptions) -> dict[str, tuple]:
+        """Extra dimensions of the value: dim name → (coordinate values, unit,
+        description). None by default (a scalar)."""
+        return {}
+
+
 #: The metric kinds by name.
 METRICS: Registry[AbstractMetric] = Registry("metric kind")
 #: Class decorator: register a metric class (instantiated without arguments) under a name.
