@@ -193,3 +193,26 @@ def test_shipped_counterbalance_circuit_holds_the_load_until_the_valve_moves():
     assert float(r.final_state[c.state_index("cylinder.x_p")]) == pytest.approx(0.2, abs=1e-7)
     assert float(r.final_state[c.state_index("cap")]) == pytest.approx(2000 * 9.81 / 3.117e-3,
                                                                        rel=1e-4)
+
+
+def test_shipped_servo_loop_circuit_carries_the_chapter5_controller():
+    """sweeps/circuits/supply_servo_loop.toml: the singular-perturbation
+    controller built from the circuit's cylinder and valve is the Chapter 5
+    study's (Section 5.5: the nominal plant without β, k_p = ω_n², k_v = 2ζω_n,
+    K, the command limit and the reference), reading the cylinder's states."""
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    netlist, _ = read_circuit_file("sweeps/circuits/supply_servo_loop.toml")
+    sensed = netlist.build().controllers["valve"]
+    assert sensed.sensors == ("cylinder.x_p", "cylinder.v_p", "A", "B")
+    ours, theirs = sensed.controller, loop.singular_perturbation_controller(loop.sine_reference())
+    for field in ("areas", "volumes", "leakage_coefficient", "flow_coefficient",
+                  "supply_pressure", "return_pressure", "mass", "damping", "stiffness"):
+        np.testing.assert_allclose(getattr(ours.nominal, field), getattr(theirs.nominal, field),
+                                   rtol=1e-12, err_msg=field)
+    for field in ("position_gain", "velocity_gain", "force_gain", "command_limit"):
+        assert float(getattr(ours, field)) == pytest.approx(float(getattr(theirs, field)),
+                                                            rel=1e-5), field
+    t = jnp.linspace(0.0, 0.1, 7)
+    np.testing.assert_allclose([float(ours.reference(x)) for x in t],
+                               [float(theirs.reference(x)) for x in t], rtol=1e-12, atol=1e-15)

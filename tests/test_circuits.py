@@ -383,3 +383,33 @@ def test_fit_recovers_relief_and_accumulator_parameters_from_an_independent_reco
         est, se = float(result.estimates[j]), float(result.standard_errors[j])
         assert abs(est - truth[name]) < 3 * se, (name, est, se)
         assert abs(est / truth[name] - 1) < 0.01, name
+
+
+def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
+    """The singular-perturbation loop of Chapter 5 (its plant and nominal model
+    from the study's module) with the controller reading the circuit's states:
+    the same right-hand side at random states, and the same tracking error over
+    one period of the sine reference."""
+    from hydrajax.systems.circuit_plants import as_circuit
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    ref, period = loop.reference("sine")
+    hand = loop.system(ref)
+    circ = as_circuit(hand)
+    perm = jnp.asarray([circ.state_index(n) for n in ("cylinder.x_p", "cylinder.v_p",
+                                                      "chamber_1", "chamber_2")])
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        y = jnp.asarray([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05),
+                         rng.uniform(3e6, 1e7), rng.uniform(3e6, 1e7)])
+        t = float(rng.uniform(0.0, period))
+        yc = jnp.zeros(4).at[perm].set(y)
+        np.testing.assert_allclose(circ.vector_field(t, yc)[perm], hand.vector_field(t, y),
+                                   rtol=1e-13, atol=1e-12)
+    ts = jnp.linspace(0.0, period, 101)
+    settings = SolverSettings("tsit5", 1e-8, 1e-9, 200_000)
+    a, b = simulate(hand, ts, settings), simulate(circ, ts, settings)
+    assert int(a.status) == int(b.status) == 0
+    err_hand = np.asarray(a.states[:, 0]) - np.asarray(jax.vmap(ref)(ts))
+    np.testing.assert_allclose(b.outputs["valve.tracking_error"], err_hand, rtol=0,
+                               atol=1e-6 * float(np.max(np.abs(err_hand))))

@@ -25,6 +25,9 @@ from jaxtyping import ArrayLike
 
 from .._checks import ParameterError, _concrete
 from ..components.circuit.base import AbstractElement
+from ..components.circuit.directional_valve import DirectionalValve
+from ..components.circuit.feedback import SensedController
+from ..components.inputs.constant import Constant
 from ..components.circuit.node import Node, PressureSource
 from .base import DEFAULT_PRESSURE_MARGIN_FRACTION, AbstractSystem
 
@@ -41,6 +44,10 @@ class Circuit(AbstractSystem):
         nodes: the lumped volumes by name (their pressures are states).
         sources: the fixed-pressure nodes by name (supply lines, tank).
         elements: the elements by name, each naming the node of each port.
+        controllers: feedback controllers by the name of the directional valve
+            they command (:class:`SensedController`); a tracking controller adds
+            the outputs ``valve.reference`` and ``valve.tracking_error`` (the
+            first sensor minus x_d) [m].
         rated_pressure: the circuit's design pressure [Pa] (> 0): pressure
             states are integrated scaled by it, and a node above it by more
             than the kernel's margin (default 10 % of it) stops the solve with
@@ -51,15 +58,19 @@ class Circuit(AbstractSystem):
     sources: dict[str, PressureSource]
     elements: dict[str, AbstractElement]
     rated_pressure: ArrayLike
+    controllers: dict[str, SensedController]
     node_order: tuple[str, ...] = eqx.field(static=True)
     source_order: tuple[str, ...] = eqx.field(static=True)
     element_order: tuple[str, ...] = eqx.field(static=True)
     port_index: tuple[tuple[int, ...], ...] = eqx.field(static=True)
     state_slices: tuple[tuple[int, int], ...] = eqx.field(static=True)
+    sensor_index: dict[str, tuple[int, ...]] = eqx.field(static=True)
 
     def __init__(self, nodes: Mapping[str, Node], elements: Mapping[str, AbstractElement],
-                 rated_pressure, sources: Mapping[str, PressureSource] | None = None):
+                 rated_pressure, sources: Mapping[str, PressureSource] | None = None,
+                 controllers: Mapping[str, SensedController] | None = None):
         sources = dict(sources or {})
+        self.controllers = dict(controllers or {})
         self.node_order, self.source_order = tuple(nodes), tuple(sources)
         self.element_order = tuple(elements)
         self.nodes, self.sources, self.elements = dict(nodes), sources, dict(elements)
@@ -87,6 +98,18 @@ class Circuit(AbstractSystem):
             slices.append((offset, offset + n_states))
             offset += n_states
         self.port_index, self.state_slices = tuple(index), tuple(slices)
+        names = self.state_names
+        sensors = {}
+        for valve, ctrl in self.controllers.items():
+            if not isinstance(self.elements.get(valve), DirectionalValve):
+                raise CircuitError(f"Circuit: controller for {valve!r}: expected the name of a "
+                                   "directional valve of the circuit (the element it commands)")
+            unknown = [s for s in ctrl.sensors if s not in names]
+            if unknown:
+                raise CircuitError(f"Circuit: controller for {valve!r}: sensors {unknown} are not "
+                                   f"states of the circuit ({', '.join(names)})")
+            sensors[valve] = tuple(names.index(s) for s in ctrl.sensors)
+        self.sensor_index = sensors
         self._check_nodes()
 
     def _check_nodes(self):
@@ -135,6 +158,17 @@ class Circuit(AbstractSystem):
         if name not in names:
             raise KeyError(f"Circuit: no state {name!r}; the states are {list(names)}")
         return names.index(name)
+
+    def _element(self, t, y, name):
+        """The element, with its command from its controller if it has one."""
+        el = self.elements[name]
+        if name in self.controllers:
+            u = self.controllers[name].command(t, self._measurement(y, name))
+            el = eqx.tree_at(lambda e: e.command, el, Constant(u))
+        return el
+
+    def _measurement(self, y, valve):
+        return jnp.stack([y[i] for i in self.sensor_index[valve]])
 
     def _element_state(self, y, k):
         a, b = self.state_slices[k]
@@ -187,7 +221,7 @@ class Circuit(AbstractSystem):
         p_all = self._port_pressures(y)
         flows, extra, held, rates = {}, {}, {}, []
         for k, name in enumerate(self.element_order):
-            el = self.elements[name]
+            el = self._element(t, y, name)
             pk = jnp.stack([p_all[i] for i in self.port_index[k]])
             zk = self._element_state(y, k)
             flows[k], dz = el.rates(t, pk, zk)
@@ -247,10 +281,15 @@ class Circuit(AbstractSystem):
         out = {f"{m}.P": y[i] for i, m in enumerate(self.node_order)}
         p_all = self._port_pressures(y)
         for k, name in enumerate(self.element_order):
-            el = self.elements[name]
+            el = self._element(t, y, name)
             pk = jnp.stack([p_all[i] for i in self.port_index[k]])
             for key, value in el.outputs(t, pk, self._element_state(y, k)).items():
                 out[f"{name}.{key}"] = value
+        for valve, ctrl in self.controllers.items():
+            if ctrl.tracks:
+                xd = ctrl.controller.reference(t)
+                out[f"{valve}.reference"] = xd
+                out[f"{valve}.tracking_error"] = self._measurement(y, valve)[0] - xd
         inflow, _, _ = self.node_balance(t, y)
         for i, s in enumerate(self.source_order):
             out[f"{s}.Q_in"] = inflow[n + i]
@@ -265,6 +304,9 @@ class Circuit(AbstractSystem):
         for name in self.element_order:
             for key, unit in type(self.elements[name]).output_units.items():
                 units[f"{name}.{key}"] = unit
+        for valve, ctrl in self.controllers.items():
+            if ctrl.tracks:
+                units |= {f"{valve}.reference": "m", f"{valve}.tracking_error": "m"}
         units |= {f"{s}.Q_in": "m^3/s" for s in self.source_order}
         units |= {f"{m}.cavitating": "1" for m in self.node_order}
         return units

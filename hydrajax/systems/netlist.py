@@ -34,11 +34,15 @@ from ..components.circuit import (
     PressureSource,
     ReliefValve,
 )
+from ..components.circuit.feedback import SensedController
+from ..components.controllers.nominal import NominalPlant
+from ..components.controllers.singular_perturbation import SingularPerturbationController
 from ..components.inputs.constant import Constant
 from ..components.inputs.piecewise_linear import PiecewiseLinearSignal
 from ..components.inputs.sine import Sine
 from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.loads.rotary_inertia import RotaryInertia
+from ..components.supply import Supply
 from ..components.valves.proportional import UnifiedProportionalValve
 from .._checks import ParameterError
 from .circuit import Circuit
@@ -215,6 +219,41 @@ NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
         "initial_pressure": ("Pa", NEEDED, "P(t0)")}
 
 
+#: Feedback controllers of a directional valve, by ``kind``: their parameters.
+#: The controller's nominal plant (everything but β) is the circuit's own
+#: cylinder and valve, with the supply pressure the controller assumes.
+CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
+    "singular_perturbation": {
+        "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
+        "return_pressure": ("Pa", 0.0, "P_R the controller assumes"),
+        "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
+        "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
+        "force_gain": ("m^2/(N s)", NEEDED, "K of eq. (5.11)"),
+        "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
+    },
+}
+#: Reference signals of a tracking controller, by ``kind``.
+REFERENCES = {
+    "sine": ({"amplitude": ("m", NEEDED, "amplitude of x_d"),
+              "frequency": ("Hz", NEEDED, "frequency of x_d"),
+              "phase": ("rad", 0.0, "phase of x_d"),
+              "offset": ("m", 0.0, "offset of x_d")},
+             lambda v: Sine(v["amplitude"], v["frequency"], v["phase"], v["offset"])),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerSpec:
+    """A feedback controller of one directional valve: its kind, the cylinder it
+    positions, its SI values and its reference signal."""
+
+    kind: str
+    actuator: str
+    values: Mapping[str, float]
+    reference: str
+    reference_values: Mapping[str, float]
+
+
 @dataclasses.dataclass(frozen=True)
 class ElementSpec:
     """One element: its kind, the node at each port role, its SI values, its
@@ -239,6 +278,7 @@ class Netlist:
         elements: element name → :class:`ElementSpec`.
         fluid: the circuit's fluid parameters (see :data:`FLUID`), SI.
         rated_pressure: [Pa].
+        controllers: directional valve name → :class:`ControllerSpec`.
     """
 
     nodes: Mapping[str, Mapping[str, float]]
@@ -246,6 +286,7 @@ class Netlist:
     elements: Mapping[str, ElementSpec]
     fluid: Mapping[str, float]
     rated_pressure: float
+    controllers: Mapping[str, ControllerSpec] = dataclasses.field(default_factory=dict)
 
     def parameters(self) -> dict[str, tuple[str, float, str]]:
         """Every continuous parameter by path → (SI unit, value in this netlist, what it is)."""
@@ -268,6 +309,16 @@ class Netlist:
                 for k, val in spec.command_values.items():
                     table[f"elements.{e}.command.{k}"] = (params[k][0], val,
                                                           f"{e} command: {params[k][2]}")
+        for valve, spec in self.controllers.items():
+            params = CONTROLLERS[spec.kind]
+            for k, val in spec.values.items():
+                table[f"controllers.{valve}.{k}"] = (params[k][0], val,
+                                                     f"{spec.kind} controller of {valve}: "
+                                                     f"{params[k][2]}")
+            rparams, _ = REFERENCES[spec.reference]
+            for k, val in spec.reference_values.items():
+                table[f"controllers.{valve}.reference.{k}"] = (
+                    rparams[k][0], val, f"reference of {valve}: {rparams[k][2]}")
         return table
 
     def build(self, values: Mapping[str, object] | None = None) -> Circuit:
@@ -297,7 +348,7 @@ class Netlist:
         for e, spec in self.elements.items():
             kind = KINDS[spec.kind]
             v = {k: get(f"elements.{e}.{k}", x) for k, x in spec.values.items()}
-            command = None
+            command = Constant(0.0)  # a controlled valve's command comes from its controller
             if spec.command is not None:
                 _, make_signal = SIGNALS[spec.command]
                 command = make_signal({k: get(f"elements.{e}.command.{k}", x)
@@ -307,5 +358,20 @@ class Netlist:
                 elements[e] = kind.make(ports, v, spec.static, fluid, command)
             except ParameterError as err:
                 raise ParameterError(f"elements.{e}: {err}") from None
+        controllers = {}
+        for valve, spec in self.controllers.items():
+            v = {k: get(f"controllers.{valve}.{k}", x) for k, x in spec.values.items()}
+            ref = REFERENCES[spec.reference][1](
+                {k: get(f"controllers.{valve}.reference.{k}", x)
+                 for k, x in spec.reference_values.items()})
+            act, valve_el = elements[spec.actuator], elements[valve]
+            nominal = NominalPlant.from_components(
+                valve_el.valve, act.cylinder, act.load,
+                Supply(v["supply_pressure"], v["return_pressure"]))
+            ctrl = SingularPerturbationController.from_bandwidth(
+                nominal, ref, v["natural_frequency"], v["damping_ratio"], v["force_gain"],
+                v["command_limit"])
+            sensors = (f"{spec.actuator}.x_p", f"{spec.actuator}.v_p", *act.ports)
+            controllers[valve] = SensedController(ctrl, sensors)
         return Circuit(nodes, elements, get("circuit.rated_pressure", self.rated_pressure),
-                       sources)
+                       sources, controllers)

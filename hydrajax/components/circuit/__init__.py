@@ -10,6 +10,7 @@ from .compensated_pump import CompensatedPump as CompensatedPump
 from .counterbalance_valve import CounterbalanceValve as CounterbalanceValve
 from .cylinder import CylinderActuator as CylinderActuator
 from .directional_valve import DirectionalValve as DirectionalValve
+from .feedback import SensedController as SensedController
 from .fixed_pump import FixedDisplacementPump as FixedDisplacementPump
 from .fluid import Fluid as Fluid
 from .line import Line as Line

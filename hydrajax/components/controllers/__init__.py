@@ -1,6 +1,10 @@
 """Spool-position commands: open loop and feedback controllers."""
 
-from .base import AbstractController as AbstractController, OpenLoop as OpenLoop
+from .base import (
+    AbstractController as AbstractController,
+    AbstractTrackingController as AbstractTrackingController,
+    OpenLoop as OpenLoop,
+)
 from .feedback_linearising import (
     FeedbackLinearisingController as FeedbackLinearisingController,
 )

@@ -19,6 +19,12 @@ class AbstractController(eqx.Module):
         """x_v [m]."""
 
 
+class AbstractTrackingController(AbstractController):
+    """A controller that makes the piston track a reference position x_d(t)."""
+
+    reference: eqx.AbstractVar[AbstractSignal]
+
+
 class OpenLoop(AbstractController):
     """x_v = signal(t), independent of the state.
 

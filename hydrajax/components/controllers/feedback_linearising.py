@@ -7,11 +7,11 @@ from jaxtyping import ArrayLike
 from ..._checks import check_fields
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
-from .base import AbstractController
+from .base import AbstractTrackingController
 from .nominal import NominalPlant
 
 
-class FeedbackLinearisingController(AbstractController):
+class FeedbackLinearisingController(AbstractTrackingController):
     """Force tracking by inversion of (1/β)Ḟ = f + g x_v with β = β_nom assumed,
 
         x_v = (1/g)[−f + (ḣ − λ(F − h))/β_nom],

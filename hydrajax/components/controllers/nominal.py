@@ -73,7 +73,7 @@ class NominalPlant(eqx.Module):
         name = "NominalPlant"
         check(name, "supply_pressure", self.supply_pressure, "Pa",
               lambda a: a > np.asarray(self.return_pressure, dtype=float),
-              f"> return_pressure={np.asarray(self.return_pressure)} Pa")
+              f"> return_pressure={self.return_pressure} Pa")
 
     @classmethod
     def from_components(cls, valve: UnifiedProportionalValve, cylinder: DoubleActingCylinder,

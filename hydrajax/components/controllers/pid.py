@@ -8,10 +8,10 @@ from jaxtyping import ArrayLike
 from ..._checks import check_fields
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
-from .base import AbstractController
+from .base import AbstractTrackingController
 
 
-class PIDController(AbstractController):
+class PIDController(AbstractTrackingController):
     """x_v = clip(K_P e_x + K_I z + K_D ė_x + ẋ_d/G_v, ±command_limit),
 
     with e_x = x_d − x_p, z = ∫e_x dt and G_v the velocity gain of the valve and

@@ -7,11 +7,11 @@ from jaxtyping import ArrayLike
 from ..._checks import check_fields, positive
 from ..inputs.base import AbstractSignal
 from ..inputs.derivatives import time_derivatives
-from .base import AbstractController
+from .base import AbstractTrackingController
 from .nominal import NominalPlant
 
 
-class SingularPerturbationController(AbstractController):
+class SingularPerturbationController(AbstractTrackingController):
     """x_v = (1/g)[−f − K(F − h)]                                         (5.11)
 
     with f, g of (5.3)–(5.4) evaluated from the measured (x_p, ẋ_p, P_1, P_2) and

@@ -16,10 +16,22 @@ from pathlib import Path
 from ..._checks import ParameterError
 from ...io.schema import ConfigError, read_toml
 from ...systems.circuit import CircuitError
-from ...systems.netlist import FLUID, KINDS, NEEDED, NODE, SIGNALS, ElementSpec, Netlist
+from ...systems.netlist import (
+    CONTROLLERS,
+    FLUID,
+    KINDS,
+    NEEDED,
+    NODE,
+    REFERENCES,
+    SIGNALS,
+    ControllerSpec,
+    ElementSpec,
+    Netlist,
+)
 from ...units import QuantityError, to_si
 
-TOP_KEYS = {"rated_pressure", "fluid", "sources", "nodes", "elements", "excitation", "period"}
+TOP_KEYS = {"rated_pressure", "fluid", "sources", "nodes", "elements", "controllers",
+            "excitation", "period"}
 
 
 class _Lines:
@@ -96,6 +108,16 @@ def read_circuit(table, file: str | Path, prefix: str = "circuit.") -> tuple[Net
         spec = _element(name, entries, known, out)
         if spec is not None:
             elements[name] = spec
+    controllers = {}
+    for valve, entries in _table(table, "controllers", out).items():
+        spec = _controller(valve, entries, elements, out)
+        if spec is not None:
+            controllers[valve] = spec
+    for name, spec in elements.items():
+        if spec.kind == "directional_valve" and spec.command is None and name not in controllers:
+            out.add(f"elements.{name}.command", "required: a table with kind = one of "
+                                                f"{', '.join(sorted(SIGNALS))}, or a "
+                                                f"[circuit.controllers.{name}] table")
     extra = {k: table[k] for k in ("excitation", "period") if k in table}
     if "excitation" in extra:
         e = extra["excitation"]
@@ -109,7 +131,7 @@ def read_circuit(table, file: str | Path, prefix: str = "circuit.") -> tuple[Net
             out.add("period", str(err))
     if out.lines:
         raise ConfigError("\n".join(out.lines))
-    netlist = Netlist(nodes, sources, elements, fluid, rated)
+    netlist = Netlist(nodes, sources, elements, fluid, rated, controllers)
     try:
         netlist.build()
     except (CircuitError, ParameterError) as err:
@@ -161,7 +183,7 @@ def _element(name: str, entries, known: set, out: _Lines) -> ElementSpec | None:
     skip = ("kind", *kind.port_roles, *kind.static, "command")
     values = _quantities(entries, kind.parameters, key, out, skip=skip)
     command, command_values = None, {}
-    if kind_name == "directional_valve":
+    if kind_name == "directional_valve" and "command" in entries:
         cmd = entries.get("command")
         if not isinstance(cmd, dict) or cmd.get("kind") not in SIGNALS:
             out.add(f"{key}.command", f"expected a table with kind = one of "
@@ -175,6 +197,35 @@ def _element(name: str, entries, known: set, out: _Lines) -> ElementSpec | None:
     if len(ports) != len(kind.port_roles):
         return None
     return ElementSpec(kind_name, ports, values, static, command, command_values)
+
+
+def _controller(valve: str, entries, elements: dict, out: _Lines) -> ControllerSpec | None:
+    key = f"controllers.{valve}"
+    if not isinstance(entries, dict):
+        out.add(key, "expected a table with a kind")
+        return None
+    if valve not in elements or elements[valve].kind != "directional_valve":
+        out.add(key, f"expected the name of a directional valve of the circuit (got {valve!r})")
+        return None
+    kind = entries.get("kind")
+    if kind not in CONTROLLERS:
+        out.add(f"{key}.kind", f"expected one of: {', '.join(sorted(CONTROLLERS))} (got {kind!r})")
+        return None
+    actuator = entries.get("actuator")
+    if actuator not in elements or elements[actuator].kind != "cylinder":
+        out.add(f"{key}.actuator", f"expected the name of the cylinder the controller positions "
+                                   f"(got {actuator!r})")
+        return None
+    values = _quantities(entries, CONTROLLERS[kind], key, out,
+                         skip=("kind", "actuator", "reference"))
+    ref = entries.get("reference")
+    if not isinstance(ref, dict) or ref.get("kind") not in REFERENCES:
+        out.add(f"{key}.reference", f"expected a table with kind = one of "
+                                    f"{', '.join(sorted(REFERENCES))} (got {ref!r})")
+        return None
+    ref_values = _quantities(ref, REFERENCES[ref["kind"]][0], f"{key}.reference", out,
+                             skip=("kind",))
+    return ControllerSpec(kind, actuator, values, ref["kind"], ref_values)
 
 
 def read_circuit_file(path: str | Path) -> tuple[Netlist, dict]:
