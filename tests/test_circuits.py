@@ -413,3 +413,29 @@ def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
     err_hand = np.asarray(a.states[:, 0]) - np.asarray(jax.vmap(ref)(ts))
     np.testing.assert_allclose(b.outputs["valve.tracking_error"], err_hand, rtol=0,
                                atol=1e-6 * float(np.max(np.abs(err_hand))))
+
+
+def test_stribeck_friction_sets_the_steady_sliding_speed():
+    """A load pushed by a constant force, both chambers vented through orifices
+    K: steady sliding at v < 0 balances F against the chamber pressures
+    (A|v|/K)² and the Stribeck friction (μ + ΔF_s e^{−(v/v_st)²}) + b|v|;
+    v solved here by bisection."""
+    area, k, force = 1e-3, 3e-6, 1500.0  # chamber B stays above the vapour floor
+    mu, dfs, vst, b = 300.0, 400.0, 0.02, 2000.0
+    cyl = DoubleActingCylinder.symmetric(area, 3e-3, 2.0, None, coulomb_friction=mu,
+                                         viscous_friction=b, friction_velocity=1e-4,
+                                         stribeck_friction=dfs, stribeck_velocity=vst)
+    act = CylinderActuator(("A", "B"), cyl, MassSpringDamper(5.0), external_force=Constant(-force))
+    c = Circuit({"A": Node(OIL, 0.0, 1e-5), "B": Node(OIL, 0.0, 1e-5)},
+                {"load": act, "out_A": FixedOrifice(("A", "tank"), k),
+                 "out_B": FixedOrifice(("B", "tank"), k)},
+                rated_pressure=5e6, sources=TANK)
+    r = _final(c, 0.3)
+    v = float(r.final_state[c.state_index("load.v_p")])
+
+    def balance(speed):  # speed = |v|; the friction opposes the motion
+        p = (area * speed / k) ** 2
+        return force - 2 * area * p - (mu + dfs * np.exp(-(speed / vst) ** 2)) - b * speed
+
+    expected = brentq(balance, 1e-6, 1.0, xtol=1e-14)
+    assert v == pytest.approx(-expected, rel=1e-5)

@@ -103,7 +103,8 @@ def _cylinder(ports, v, static, fluid, command):
     cyl = DoubleActingCylinder(
         jnp.stack([v["area_A"], v["area_B"]]), jnp.stack([v["volume_A"], v["volume_B"]]),
         v["stroke"], None, v["leakage_coefficient"], v["coulomb_friction"],
-        v["viscous_friction"], v["friction_velocity"])
+        v["viscous_friction"], v["friction_velocity"], v["stribeck_friction"],
+        v["stribeck_velocity"])
     return CylinderActuator(ports, cyl, MassSpringDamper(v["mass"], v["damping"], v["stiffness"]),
                             Constant(v["force"]), v["initial_position"], v["initial_velocity"])
 
@@ -193,6 +194,8 @@ KINDS: dict[str, Kind] = {
         "coulomb_friction": ("N", 0.0, "μ"),
         "viscous_friction": ("N s/m", 0.0, "b_f"),
         "friction_velocity": ("m/s", 0.0, "v_s"),
+        "stribeck_friction": ("N", 0.0, "ΔF_s, breakaway friction above μ"),
+        "stribeck_velocity": ("m/s", 0.01, "v_st, Stribeck velocity"),
         "mass": ("kg", NEEDED, "m, piston plus load"),
         "damping": ("N s/m", 0.0, "b, load damping"),
         "stiffness": ("N/m", 0.0, "k, load stiffness"),

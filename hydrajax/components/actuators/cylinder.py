@@ -18,7 +18,7 @@ class DoubleActingCylinder(eqx.Module):
         V_i = V_i0 + d_i A_i x_p,  d = (+1, −1)                  (2.8), (3.4)
         (V_i/β) Ṗ_i = q_i − d_i A_i ẋ_p − d_i R_ip (P_1 − P_2)   (2.7), (3.4), (5.1)
         F_hyd = A_1 P_1 − A_2 P_2,  F = F_hyd − F_f(ẋ_p)          (2.9)
-        F_f = μ s(ẋ_p) + b ẋ_p
+        F_f = (μ + ΔF_s e^{−(ẋ_p/v_st)²}) s(ẋ_p) + b ẋ_p
 
     where q_i is the valve flow into chamber i and V_i0 the chamber volume at
     mid-stroke including lines and fittings. (The thesis's 2.8 measures x from
@@ -32,7 +32,9 @@ class DoubleActingCylinder(eqx.Module):
     smooth Coulomb law that replaces the stick phase (|v| ≲ v_s) by a steep viscous
     slope μ/v_s. It removes the discontinuity that makes adaptive solvers stall
     at every velocity reversal, at the price of letting the piston creep under
-    loads below μ.
+    loads below μ. The optional Stribeck term (Armstrong-Hélouvry, Dupont and
+    Canudas de Wit, *Automatica* 30, 1994) raises the friction to the
+    breakaway level μ + ΔF_s at low speed and lets it fall towards μ above v_st.
 
     Attributes:
         areas: (A_1, A_2) piston areas [m²].
@@ -44,6 +46,9 @@ class DoubleActingCylinder(eqx.Module):
         coulomb_friction: μ [N].
         viscous_friction: b_f [N·s/m].
         friction_velocity: v_s, smoothing width of sgn [m/s] (0 = exact sgn).
+        stribeck_friction: ΔF_s = F_breakaway − μ, the Stribeck peak above the
+            Coulomb level [N] (0, the default: no Stribeck effect).
+        stribeck_velocity: v_st, the Stribeck velocity [m/s] (> 0).
         constant_volume: freeze V_i at V_i0 (eq. 3.5) (static).
     """
 
@@ -55,19 +60,24 @@ class DoubleActingCylinder(eqx.Module):
     coulomb_friction: ArrayLike = 0.0
     viscous_friction: ArrayLike = 0.0
     friction_velocity: ArrayLike = 0.0
+    stribeck_friction: ArrayLike = 0.0
+    stribeck_velocity: ArrayLike = 0.01
     constant_volume: bool = eqx.field(static=True, default=False)
 
     units: ClassVar[dict] = {
         "areas": "m^2", "volumes": "m^3", "stroke": "m", "bulk_modulus": "Pa",
         "leakage_coefficient": "m^3/(s Pa)", "coulomb_friction": "N",
         "viscous_friction": "N s/m", "friction_velocity": "m/s",
+        "stribeck_friction": "N", "stribeck_velocity": "m/s",
     }
 
     def __check_init__(self):
         given_beta = ("bulk_modulus",) if self.bulk_modulus is not None else ()
-        check_fields(self, positive=("areas", "volumes", "stroke") + given_beta,
+        check_fields(self, positive=("areas", "volumes", "stroke", "stribeck_velocity")
+                     + given_beta,
                      nonnegative=("leakage_coefficient", "coulomb_friction",
-                                  "viscous_friction", "friction_velocity"),
+                                  "viscous_friction", "friction_velocity",
+                                  "stribeck_friction"),
                      pairs=("areas", "volumes"), pair_order="(chamber 1, chamber 2)")
         name = "DoubleActingCylinder"
         areas, stroke = _concrete(self.areas), _concrete(self.stroke)
@@ -113,12 +123,14 @@ class DoubleActingCylinder(eqx.Module):
         return jnp.sum(CHAMBER_DIRECTION * self.areas * pressures)
 
     def friction_force(self, v):
-        """F_f = μ s(v) + b_f v [N]."""
+        """F_f = (μ + ΔF_s e^{−(v/v_st)²}) s(v) + b_f v [N]."""
         vs = self.friction_velocity
         smooth = vs > 0
         vs_safe = jnp.where(smooth, vs, 1.0)
         sign = jnp.where(smooth, jnp.tanh(v / vs_safe), jnp.sign(v))
-        return self.coulomb_friction * sign + self.viscous_friction * v
+        level = self.coulomb_friction + self.stribeck_friction * jnp.exp(
+            -(v / self.stribeck_velocity) ** 2)
+        return level * sign + self.viscous_friction * v
 
     def net_force(self, pressures, v):
         """F = F_hyd − F_f, eq. (2.9) [N]."""
