@@ -216,3 +216,64 @@ def test_shipped_servo_loop_circuit_carries_the_chapter5_controller():
     t = jnp.linspace(0.0, 0.1, 7)
     np.testing.assert_allclose([float(ours.reference(x)) for x in t],
                                [float(theirs.reference(x)) for x in t], rtol=1e-12, atol=1e-15)
+
+
+def test_a_sweep_names_the_node_that_left_its_range(tmp_path):
+    """A pump into a node drained by an orifice K: the node settles at
+    (Q/K)², below the rated pressure at the low speed and above it (by more
+    than the 10 % margin) at the high one. The high-speed scenario stops with
+    pressure_out_of_range and the summary names the node; the other succeeds."""
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(textwrap.dedent("""
+        [parameters]
+        [models.rig]
+        builder = "circuit"
+        [models.rig.circuit]
+        rated_pressure = "10 MPa"
+        period = "0.5 s"
+        [models.rig.circuit.fluid]
+        bulk_modulus = "1.5 GPa"
+        [models.rig.circuit.sources]
+        tank = 0.0
+        [models.rig.circuit.nodes.S]
+        volume = "0.1 L"
+        initial_pressure = 0.0
+        [models.rig.circuit.elements.pump]
+        kind = "fixed_pump"
+        inlet = "tank"
+        outlet = "S"
+        displacement = "1e-6 m^3/rad"
+        speed = 100.0
+        [models.rig.circuit.elements.out]
+        kind = "orifice"
+        a = "S"
+        b = "tank"
+        flow_coefficient = "4e-8 m^3/(s Pa^0.5)"
+        [solver]
+        name = "tsit5"
+        rtol = 1e-6
+        atol = 1e-8
+        max_steps = 100000
+        [time]
+        periods = 2
+        points_per_period = 16
+        metric_periods = 1
+        [[axes]]
+        name = "speed"
+        path = "elements.pump.speed"
+        values = [100.0, 150.0]
+        [metrics.p_max]
+        kind = "maximum"
+        output = "S.P"
+        model = "rig"
+    """))
+    # (Q/K)² = 6.25 MPa at 100 rad/s, 14.1 MPa at 150 rad/s (> 11 MPa)
+    out = tmp_path / "run"
+    assert main(["run", str(cfg), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"]["per_model"]["rig"] == {"success": 1, "pressure_out_of_range": 1}
+    assert summary["status"]["limits"] == {"rig": {"S: above rated pressure": 1}}
+    import xarray as xr
+    ds = xr.open_zarr(out / "results.zarr")
+    assert float(ds["p_max"].values[0]) == pytest.approx((100e-6 / 4e-8) ** 2, rel=1e-4)
+    assert np.isnan(ds["p_max"].values[1])

@@ -169,6 +169,9 @@ def run(args) -> int:
     print(f"scenarios: {s['n_scenarios']}, all models ok: {s['status']['all_models_ok']}; "
           + "; ".join(f"{m}: " + ", ".join(f"{k} {v}" for k, v in c.items())
                       for m, c in s["status"]["per_model"].items()))
+    for m, reached in s["status"].get("limits", {}).items():
+        print(f"limits reached ({m}, scenarios): "
+              + ", ".join(f"{label} {n}" for label, n in reached.items()))
     rate = s["scenarios_per_s"]
     print(f"wall time: compile {wt['compile']:.1f} s ({PROGRAM_SOURCES.get(s['program']['source'], s['program']['source'])}), "
           f"run {wt['run']:.1f} s"

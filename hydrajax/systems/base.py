@@ -55,6 +55,16 @@ class AbstractSystem(eqx.Module):
     def pressure_out_of_range(self, y, margin):
         """True where a chamber pressure has left [P_R − margin, P_S + margin]."""
 
+    @property
+    def limit_labels(self) -> tuple[str, ...]:
+        """Names of the limits :meth:`limit_flags` checks, one per flag (none by
+        default: a hand-written plant's status says all there is)."""
+        return ()
+
+    def limit_flags(self, y, margin):
+        """Which named limit state ``y`` breaks (bool array, one per label)."""
+        return jnp.zeros((0,), bool)
+
     def default_pressure_margin(self):
         """The kernel's pressure margin when the caller gives none [Pa]:
         0.1·(P_S − P_R) of the system's ``supply``, or no margin check (∞) for

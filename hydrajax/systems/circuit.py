@@ -324,3 +324,28 @@ class Circuit(AbstractSystem):
     def default_pressure_margin(self):
         return DEFAULT_PRESSURE_MARGIN_FRACTION * self.rated_pressure
 
+    @property
+    def limit_labels(self) -> tuple[str, ...]:
+        """``"NODE: above rated pressure"`` and ``"NODE: cavitating"`` for every
+        node, ``"ELEMENT: out of stroke"`` for every element with a range (an
+        actuator)."""
+        labels = []
+        for m in self.node_order:
+            labels += [f"{m}: above rated pressure", f"{m}: cavitating"]
+        for name in self.element_order:
+            if type(self.elements[name]).out_of_range is not AbstractElement.out_of_range:
+                labels.append(f"{name}: out of stroke")
+        return tuple(labels)
+
+    def limit_flags(self, y, margin):
+        flags = []
+        for i, m in enumerate(self.node_order):
+            vapour = self.nodes[m].fluid.vapour_pressure
+            flags += [y[i] > self.rated_pressure + margin,
+                      y[i] <= vapour + 1e-9 * jnp.abs(vapour)]
+        for k, name in enumerate(self.element_order):
+            el = self.elements[name]
+            if type(el).out_of_range is not AbstractElement.out_of_range:
+                flags.append(el.out_of_range(self._element_state(y, k)))
+        return jnp.stack(flags) if flags else jnp.zeros((0,), bool)
+

@@ -30,6 +30,7 @@ from .grid import Grid, expand
 from .metrics import AbstractSystemMetric, get_metric
 from .models import get_model
 from .scenario import (
+    limit_labels,
     _model_params,
     _placeholder,
     fixed_inputs,
@@ -396,6 +397,10 @@ def assemble(plan: SweepPlan, raw: dict, digest: str):
             coords[a.name] = (a.name, np.asarray(labels, dtype=str), {"description": "named set"})
             for path, vals, unit in zip(a.paths, a.values, a.units):
                 coords[path] = (a.name, np.asarray(vals), {"units": unit, "path": path})
+    for m in spec.models:
+        if f"limits_{m.name}" in data_vars:
+            coords[f"limit_{m.name}"] = (f"limit_{m.name}", np.asarray(limit_labels(spec, m)),
+                                         {"description": "node, element and the limit"})
     for ms in spec.metrics:
         kind = get_metric(ms.kind)
         if isinstance(kind, AbstractSystemMetric):
@@ -416,11 +421,18 @@ def make_summary(plan, ds, digest, compiled, run_seconds, total_seconds, compute
     """The ``summary.json`` content. ``computed``: chunks computed by this run;
     ``scenarios_computed``: the scenarios in them (padding excluded)."""
     spec = plan.spec
-    status = {}
+    status, limits = {}, {}
     all_ok = np.ones(plan.grid.shape, bool)
     for m in spec.models:
         codes = ds[f"status_{m.name}"].values
         status[m.name] = describe_status(codes)
+        if f"limits_{m.name}" in ds:
+            flags = ds[f"limits_{m.name}"].values.reshape(-1, ds.sizes[f"limit_{m.name}"])
+            counts = flags.sum(axis=0)
+            reached = {str(label): int(c) for label, c in
+                       zip(ds[f"limit_{m.name}"].values, counts) if c}
+            if reached:
+                limits[m.name] = reached
         all_ok &= codes == Status.SUCCESS
     headline = {}
     for name in spec.headline:
@@ -445,7 +457,10 @@ def make_summary(plan, ds, digest, compiled, run_seconds, total_seconds, compute
         "versions": versions(),
         "n_scenarios": plan.n_scenarios,
         "shape": dict(zip([a.name for a in spec.axes], plan.grid.shape)),
-        "status": {"all_models_ok": int(all_ok.sum()), "per_model": status},
+        "status": {"all_models_ok": int(all_ok.sum()), "per_model": status,
+                   # named limits: only for models that name theirs (circuits)
+                   **({"limits": limits} if any(f"limits_{m.name}" in ds
+                                                for m in spec.models) else {})},
         "wall_time_s": {"compile": compiled.compile_seconds, "run": run_seconds, "total": total_seconds},
         "program": {"source": compiled.source, "key": compiled.key},
         "scenarios_computed": scenarios_computed,

@@ -102,6 +102,10 @@ def variable_info(spec: SweepSpec) -> dict[str, VariableInfo]:
         info[f"status_{m.name}"] = VariableInfo("1", f"kernel status of model {m.name} "
                                                      "(0 = success; see flag_meanings)")
         info[f"num_steps_{m.name}"] = VariableInfo("1", f"solver steps of model {m.name}")
+        if limit_labels(spec, m):
+            info[f"limits_{m.name}"] = VariableInfo(
+                "1", f"named limits of model {m.name} reached in the saved window or where the "
+                     "solve ended (see the limit_ coordinate)", (f"limit_{m.name}",))
     first = get_model(spec.models[0].builder)
     for name, d in first.derived(_model_params(spec, spec.models[0],
                                                _placeholder(spec))).items():
@@ -140,6 +144,12 @@ def _param_unit(spec, path):
         if ps is not None:
             return ps.unit
     return "1"
+
+
+def limit_labels(spec, model) -> tuple[str, ...]:
+    """The named limits a model's system checks (its ``limit_labels``)."""
+    system = get_model(model.builder).build(_model_params(spec, model, _placeholder(spec)))
+    return tuple(system.limit_labels)
 
 
 def _output_units(spec):
@@ -212,6 +222,12 @@ def make_scenario_function(spec: SweepSpec, trace_counter: list | None = None):
             ts = saved / (ppp * f)
             res = simulate(system, ts, settings, adjoint=adjoint)
             result[f"status_{m.name}"] = res.status.astype(jnp.int8)
+            if system.limit_labels:
+                margin = system.default_pressure_margin()
+                rows = jax.vmap(lambda y: system.limit_flags(y, margin))(res.states)
+                finite = jnp.all(jnp.isfinite(res.states), axis=-1)
+                seen = jnp.any(rows & finite[:, None], axis=0)
+                result[f"limits_{m.name}"] = seen | system.limit_flags(res.final_state, margin)
             result[f"num_steps_{m.name}"] = res.num_steps.astype(jnp.int32)
             ok[m.name] = res.status == Status.SUCCESS
             for out in sorted(needed.get(m.name, ())):
