@@ -6,9 +6,10 @@ enables ``jax_enable_x64``.
 
 Layers, each importing only those before it:
 
-* :mod:`.components` — valves, cylinder, loads, controllers, input signals:
-  equations over parameter pytrees, one per file;
-* :mod:`.systems` — components assembled into right-hand sides, and the linear theory;
+* :mod:`.components` — valves, cylinder, loads, controllers, input signals and
+  circuit elements: equations over parameter pytrees, one per file;
+* :mod:`.systems` — components assembled into right-hand sides (any circuit,
+  :class:`Circuit`), and the linear theory;
 * :mod:`.kernel` — :func:`simulate`: diffrax, tolerances, statuses, batches;
 * :mod:`.workflows` — sweeps, fitting, the effect search, diagnosis and the studies;
 * :mod:`.faces` — the ``hydrajax`` command line and the figures.
@@ -60,6 +61,7 @@ from .kernel import (
     stack as stack,
 )
 from .systems import (
+    Circuit as Circuit,
     IncompressibleSystem as IncompressibleSystem,
     ValveCylinderSystem as ValveCylinderSystem,
     VaryingBulkModulusSystem as VaryingBulkModulusSystem,
