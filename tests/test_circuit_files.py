@@ -2,6 +2,7 @@
 
 import json
 import textwrap
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -133,7 +134,7 @@ def test_a_sweep_names_an_unknown_circuit_parameter(tmp_path):
         [parameters]
         [models.rig]
         builder = "circuit"
-        circuit = "{(__import__('pathlib').Path(SHIPPED).resolve())}"
+        circuit = "{Path(SHIPPED).resolve()}"
         [solver]
         name = "tsit5"
         rtol = 1e-6
@@ -277,3 +278,55 @@ def test_a_sweep_names_the_node_that_left_its_range(tmp_path):
     ds = xr.open_zarr(out / "results.zarr")
     assert float(ds["p_max"].values[0]) == pytest.approx((100e-6 / 4e-8) ** 2, rel=1e-4)
     assert np.isnan(ds["p_max"].values[1])
+
+
+def test_sensitivities_of_a_circuit_metric_match_central_differences(tmp_path):
+    """[[sensitivities]] on circuit parameters by path (forward mode through
+    the solve) against central differences of the same compiled scenario
+    function: the rms motor speed of sweeps/circuits/motor_drive.toml."""
+    from hydrajax.workflows.sweep import compile_plan, plan_sweep
+    from hydrajax.workflows.sweep.scenario import sensitivity_names
+
+    paths = ("elements.motor.inertia", "elements.valve.flow_coefficient")
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(textwrap.dedent(f"""
+        [parameters]
+        [models.drive]
+        builder = "circuit"
+        circuit = "{Path('sweeps/circuits/motor_drive.toml').resolve()}"
+        [solver]
+        name = "tsit5"
+        rtol = 1e-12
+        atol = 1e-14
+        max_steps = 200000
+        [time]
+        periods = 2
+        points_per_period = 64
+        metric_periods = 1
+        [metrics.speed]
+        kind = "rms"
+        output = "motor.omega"
+        model = "drive"
+        [[sensitivities]]
+        metric = "speed"
+        parameters = {list(paths)}
+    """))
+    spec = load_config(cfg).spec
+    compiled = compile_plan(plan_sweep(spec, chunk_size=5))
+    h = 1e-4
+    p0 = np.array([spec.parameters[p] for p in paths])
+    rows = [p0.copy()]
+    for j in range(len(paths)):
+        for sign in (+1, -1):
+            r = p0.copy()
+            r[j] *= 1 + sign * h
+            rows.append(r)
+    out = {k: np.asarray(v) for k, v in
+           compiled.call({p: np.array([r[j] for r in rows]) for j, p in enumerate(paths)}).items()}
+    assert np.all(out["status_drive"] == 0)
+    m = out["speed"]
+    for j, p in enumerate(paths):
+        raw, _ = sensitivity_names("speed", p)
+        fd = (m[1 + 2 * j] - m[2 + 2 * j]) / (2 * h * p0[j])
+        assert out[raw][0] == pytest.approx(fd, rel=1e-5), p
+        assert abs(out[raw][0] * p0[j] / m[0]) > 1e-2  # a real dependence
