@@ -233,3 +233,14 @@ def test_frequency_response_sweep_metric_is_eq_3_10_for_every_mass(tmp_path):
         expected = np.abs(kq / AREA * wh ** 2 / (s ** 2 + 2 * zh * wh * s + wh ** 2))
         np.testing.assert_allclose(ds["gain"].values[i], expected, rtol=1e-9)
     assert (out / "figures" / "bode.png").is_file()
+
+
+def test_linearise_command_names_a_bad_path(capsys):
+    from hydrajax.faces.cli import main
+
+    code = main(["linearise", "sweeps/circuits/motor_drive.toml", "--input",
+                 "elements.valve.comand", "--output", "motor.omega"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "path 'elements.valve.comand': at elements.valve: DirectionalValve has no 'comand'" in err
+    assert "command" in err

@@ -24,6 +24,7 @@ COMMANDS = {
     "chart": ("hydrajax.faces.chart_cmd",
               "a-priori accuracy of the simplified valve model from the stored chart"),
     "diagnose": ("hydrajax.faces.diagnose_cmd", "find the effect the model is missing"),
+    "linearise": ("hydrajax.faces.linearise_cmd", "poles and frequency response of a circuit"),
 }
 
 #: Commands that compile programs: they take ``--no-cache`` and use the program

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -116,7 +117,7 @@ class LinearModel:
         """H(j 2π f) = C (j 2π f I − A)⁻¹ B + D for each f [Hz] (complex,
         [output unit]/[input unit])."""
         f = np.atleast_1d(np.asarray(frequencies_hz, float))
-        return np.asarray(frequency_response_of(self.A, self.B, self.C, self.D, f))
+        return np.asarray(_frequency_response_compiled(self.A, self.B, self.C, self.D, f))
 
 
 def _input_setter(system, input: str, t):
@@ -147,6 +148,10 @@ def jacobians(system: AbstractSystem, input: str, output: str, state, t=0.0):
     return a, b, c, d
 
 
+#: One compiled program per structure (eager autodiff dispatches every small op).
+_jacobians_compiled = eqx.filter_jit(jacobians)
+
+
 def frequency_response_of(a, b, c, d, frequencies_hz):
     """H(j2πf) = C (j2πf I − A)⁻¹ B + D for each f [Hz] (traceable, complex)."""
     n = a.shape[0]
@@ -159,6 +164,9 @@ def frequency_response_of(a, b, c, d, frequencies_hz):
     return jax.vmap(one)(f)
 
 
+_frequency_response_compiled = jax.jit(frequency_response_of)
+
+
 def linearise(system: AbstractSystem, input: str, output: str, state=None,
               t: float = 0.0) -> LinearModel:
     """The :class:`LinearModel` of ``system`` from the input at path ``input`` to
@@ -168,9 +176,10 @@ def linearise(system: AbstractSystem, input: str, output: str, state=None,
     its value, held at its value at t)."""
     y = jnp.asarray(system.initial_state() if state is None else state, float)
     names = list(system.state_names)
-    if output not in names and output not in system.outputs(t, y):
+    outputs = list(eqx.filter_eval_shape(system.outputs, t, y))  # names only, nothing computed
+    if output not in names and output not in outputs:
         raise KeyError(f"output {output!r}: expected a state ({', '.join(names)}) or an "
-                       f"output ({', '.join(system.outputs(t, y))})")
-    a, b, c, d = jacobians(system, input, output, y, t)
+                       f"output ({', '.join(outputs)})")
+    a, b, c, d = _jacobians_compiled(system, input, output, y, t)
     return LinearModel(np.asarray(a), np.asarray(b), np.asarray(c), float(d),
                        tuple(names), input, output, np.asarray(y))
