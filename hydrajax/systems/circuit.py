@@ -333,7 +333,7 @@ class Circuit(AbstractSystem):
         for m in self.node_order:
             labels += [f"{m}: above rated pressure", f"{m}: cavitating"]
         for name in self.element_order:
-            if type(self.elements[name]).out_of_range is not AbstractElement.out_of_range:
+            if self.elements[name].has_range:
                 labels.append(f"{name}: out of stroke")
         return tuple(labels)
 
@@ -345,7 +345,7 @@ class Circuit(AbstractSystem):
                       y[i] <= vapour + 1e-9 * jnp.abs(vapour)]
         for k, name in enumerate(self.element_order):
             el = self.elements[name]
-            if type(el).out_of_range is not AbstractElement.out_of_range:
+            if el.has_range:
                 flags.append(el.out_of_range(self._element_state(y, k)))
         return jnp.stack(flags) if flags else jnp.zeros((0,), bool)
 

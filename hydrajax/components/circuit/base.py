@@ -83,7 +83,11 @@ class AbstractElement(eqx.Module):
 
     output_units: ClassVar[dict] = {}
 
+    #: Whether the element has a physical range (an actuator's end stops) that
+    #: :meth:`out_of_range` checks.
+    has_range: ClassVar[bool] = False
+
     def out_of_range(self, z):
         """True where an internal state has left its physical range (a piston
-        past its end stop); never, unless overridden."""
+        past its end stop); never, unless overridden (with ``has_range``)."""
         return jnp.zeros((), bool)

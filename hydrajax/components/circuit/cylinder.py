@@ -47,6 +47,7 @@ class CylinderActuator(AbstractElement):
     initial_velocity: ArrayLike = 0.0
 
     port_roles: ClassVar[tuple[str, ...]] = ("A", "B")
+    has_range: ClassVar[bool] = True
     internal_state_names = ("x_p", "v_p")
     internal_state_units = ("m", "m/s")
     units: ClassVar[dict] = {"initial_position": "m", "initial_velocity": "m/s"}
