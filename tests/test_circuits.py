@@ -439,3 +439,18 @@ def test_stribeck_friction_sets_the_steady_sliding_speed():
 
     expected = brentq(balance, 1e-6, 1.0, xtol=1e-14)
     assert v == pytest.approx(-expected, rel=1e-5)
+
+
+def test_directional_valve_carries_the_chapter4_servovalve():
+    """The 4/3 element over the leaking servovalve (eqs. 4.4–4.5): at null the
+    blocked ports sit at P_S/2 (eq. 4.6 with f = 1) and the supply draws the
+    internal leakage of eq. (4.11) at x = 0, Q_S = 2K√(P_S − P_R)·x_0/√2, all of
+    it returning to tank and none into the blocked ports."""
+    from hydrajax.components import LeakyServovalve
+
+    k, x0, ps = 3.4e-6, 5e-4, 20e6
+    valve = DirectionalValve(("P", "T", "A", "B"), LeakyServovalve.symmetric(k, x0, 0.6),
+                             Constant(0.0))
+    q, _ = valve.rates(0.0, jnp.array([ps, 0.0, ps / 2, ps / 2]), jnp.zeros(0))
+    leak = 2 * k * math.sqrt(ps) * x0 / math.sqrt(2)
+    np.testing.assert_allclose(q, [-leak, leak, 0.0, 0.0], rtol=1e-12, atol=1e-18)
