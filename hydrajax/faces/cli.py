@@ -47,6 +47,15 @@ class _PlainFormatter(argparse.HelpFormatter):
     def _split_lines(self, text, width):
         return super()._split_lines(plain_text(text), width)
 
+    def add_argument(self, action):
+        super().add_argument(action)
+        # argparse measures the command names one indent shallower than it prints
+        # them, so the longest name's help would wrap onto the next line
+        if isinstance(action, argparse._SubParsersAction):
+            longest = max((len(name) for name in action.choices), default=0)
+            self._action_max_length = max(self._action_max_length,
+                                          longest + self._current_indent + 4)
+
 
 class _PlainParser(argparse.ArgumentParser):
     """An argument parser that formats its help with :class:`_PlainFormatter`."""
