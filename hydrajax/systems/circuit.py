@@ -290,9 +290,9 @@ class Circuit(AbstractSystem):
                 xd = ctrl.controller.reference(t)
                 out[f"{valve}.reference"] = xd
                 out[f"{valve}.tracking_error"] = self._measurement(y, valve)[0] - xd
-        inflow, _, _ = self.node_balance(t, y)
-        for i, s in enumerate(self.source_order):
-            out[f"{s}.Q_in"] = inflow[n + i]
+        _, _, to_sources, _ = self._balance(t, y)
+        for s, q in zip(self.source_order, to_sources):
+            out[f"{s}.Q_in"] = q
         cav = y[:n] <= self.vapour_pressures()
         for i, m in enumerate(self.node_order):
             out[f"{m}.cavitating"] = jnp.where(cav[i], 1.0, 0.0)

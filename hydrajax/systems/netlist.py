@@ -291,37 +291,41 @@ class Netlist:
     rated_pressure: float
     controllers: Mapping[str, ControllerSpec] = dataclasses.field(default_factory=dict)
 
+    def _groups(self):
+        """Each group of continuous values: (path prefix, {name: value},
+        name -> (SI unit, what it is)). Every path is ``prefix.name``."""
+        yield "fluid", self.fluid, lambda k: (FLUID[k][0], f"fluid {FLUID[k][2]}")
+        yield "sources", self.sources, lambda k: ("Pa", f"pressure of source {k}")
+        for n, entries in self.nodes.items():
+            yield (f"nodes.{n}", entries,
+                   lambda k, n=n: ((NODE.get(k) or FLUID[k])[0],
+                                   f"node {n}: {(NODE.get(k) or FLUID[k])[2]}"))
+        for e, spec in self.elements.items():
+            kind = KINDS[spec.kind]
+            yield (f"elements.{e}", spec.values,
+                   lambda k, e=e, spec=spec, kind=kind: (
+                       kind.parameters[k][0], f"{spec.kind} {e}: {kind.parameters[k][2]}"))
+            if spec.command is not None:
+                params = SIGNALS[spec.command][0]
+                yield (f"elements.{e}.command", spec.command_values,
+                       lambda k, e=e, params=params: (params[k][0], f"{e} command: {params[k][2]}"))
+        for valve, spec in self.controllers.items():
+            params = CONTROLLERS[spec.kind]
+            yield (f"controllers.{valve}", spec.values,
+                   lambda k, valve=valve, spec=spec, params=params: (
+                       params[k][0], f"{spec.kind} controller of {valve}: {params[k][2]}"))
+            rparams = REFERENCES[spec.reference][0]
+            yield (f"controllers.{valve}.reference", spec.reference_values,
+                   lambda k, valve=valve, rparams=rparams: (
+                       rparams[k][0], f"reference of {valve}: {rparams[k][2]}"))
+
     def parameters(self) -> dict[str, tuple[str, float, str]]:
         """Every continuous parameter by path → (SI unit, value in this netlist, what it is)."""
         table = {"circuit.rated_pressure": ("Pa", self.rated_pressure, "rated pressure")}
-        for k, val in self.fluid.items():
-            table[f"fluid.{k}"] = (FLUID[k][0], val, f"fluid {FLUID[k][2]}")
-        for s, p in self.sources.items():
-            table[f"sources.{s}"] = ("Pa", p, f"pressure of source {s}")
-        for n, entries in self.nodes.items():
-            for k, val in entries.items():
-                unit, _, what = NODE.get(k) or FLUID[k]
-                table[f"nodes.{n}.{k}"] = (unit, val, f"node {n}: {what}")
-        for e, spec in self.elements.items():
-            kind = KINDS[spec.kind]
-            for k, val in spec.values.items():
-                unit, _, what = kind.parameters[k]
-                table[f"elements.{e}.{k}"] = (unit, val, f"{spec.kind} {e}: {what}")
-            if spec.command is not None:
-                params, _ = SIGNALS[spec.command]
-                for k, val in spec.command_values.items():
-                    table[f"elements.{e}.command.{k}"] = (params[k][0], val,
-                                                          f"{e} command: {params[k][2]}")
-        for valve, spec in self.controllers.items():
-            params = CONTROLLERS[spec.kind]
-            for k, val in spec.values.items():
-                table[f"controllers.{valve}.{k}"] = (params[k][0], val,
-                                                     f"{spec.kind} controller of {valve}: "
-                                                     f"{params[k][2]}")
-            rparams, _ = REFERENCES[spec.reference]
-            for k, val in spec.reference_values.items():
-                table[f"controllers.{valve}.reference.{k}"] = (
-                    rparams[k][0], val, f"reference of {valve}: {rparams[k][2]}")
+        for prefix, group, describe in self._groups():
+            for k, val in group.items():
+                unit, what = describe(k)
+                table[f"{prefix}.{k}"] = (unit, val, what)
         return table
 
     def build(self, values: Mapping[str, object] | None = None) -> Circuit:
@@ -332,30 +336,32 @@ class Netlist:
         def get(path, default):
             return values.get(path, default)
 
-        fluid_values = {k: get(f"fluid.{k}", v) for k, v in self.fluid.items()}
+        def given(prefix, group):
+            return {k: get(f"{prefix}.{k}", x) for k, x in group.items()}
+
+        fluid_values = given("fluid", self.fluid)
         try:
             fluid = Fluid(**fluid_values)
         except ParameterError as err:
             raise ParameterError(f"fluid: {err}") from None
         nodes = {}
         for n, entries in self.nodes.items():
-            own = {k: get(f"nodes.{n}.{k}", v) for k, v in entries.items()}
+            own = given(f"nodes.{n}", entries)
             node_fluid = {**fluid_values, **{k: v for k, v in own.items() if k in FLUID}}
             try:
                 nodes[n] = Node(Fluid(**node_fluid), own["initial_pressure"],
                                 own.get("volume", 0.0))
             except ParameterError as err:
                 raise ParameterError(f"nodes.{n}: {err}") from None
-        sources = {s: PressureSource(get(f"sources.{s}", p)) for s, p in self.sources.items()}
+        sources = {s: PressureSource(p) for s, p in given("sources", self.sources).items()}
         elements = {}
         for e, spec in self.elements.items():
             kind = KINDS[spec.kind]
-            v = {k: get(f"elements.{e}.{k}", x) for k, x in spec.values.items()}
+            v = given(f"elements.{e}", spec.values)
             command = Constant(0.0)  # a controlled valve's command comes from its controller
             if spec.command is not None:
                 _, make_signal = SIGNALS[spec.command]
-                command = make_signal({k: get(f"elements.{e}.command.{k}", x)
-                                       for k, x in spec.command_values.items()})
+                command = make_signal(given(f"elements.{e}.command", spec.command_values))
             ports = tuple(spec.ports[r] for r in kind.port_roles)
             try:
                 elements[e] = kind.make(ports, v, spec.static, fluid, command)
@@ -363,10 +369,9 @@ class Netlist:
                 raise ParameterError(f"elements.{e}: {err}") from None
         controllers = {}
         for valve, spec in self.controllers.items():
-            v = {k: get(f"controllers.{valve}.{k}", x) for k, x in spec.values.items()}
+            v = given(f"controllers.{valve}", spec.values)
             ref = REFERENCES[spec.reference][1](
-                {k: get(f"controllers.{valve}.reference.{k}", x)
-                 for k, x in spec.reference_values.items()})
+                given(f"controllers.{valve}.reference", spec.reference_values))
             act, valve_el = elements[spec.actuator], elements[valve]
             nominal = NominalPlant.from_components(
                 valve_el.valve, act.cylinder, act.load,

@@ -4,7 +4,7 @@ The assembly of nodes and elements into one system is
 :class:`hydrajax.systems.Circuit`."""
 
 from .accumulator import GasAccumulator as GasAccumulator
-from .base import AbstractElement as AbstractElement
+from .base import AbstractElement as AbstractElement, AbstractTwoPortElement as AbstractTwoPortElement
 from .check_valve import CheckValve as CheckValve
 from .compensated_pump import CompensatedPump as CompensatedPump
 from .counterbalance_valve import CounterbalanceValve as CounterbalanceValve

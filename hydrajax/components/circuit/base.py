@@ -91,3 +91,28 @@ class AbstractElement(eqx.Module):
         """True where an internal state has left its physical range (a piston
         past its end stop); never, unless overridden (with ``has_range``)."""
         return jnp.zeros((), bool)
+
+
+class AbstractTwoPortElement(AbstractElement):
+    """An element that passes one flow Q from its first port's node to its
+    second's (an orifice, a check or relief valve, a pump): q = (−Q, +Q), and
+    one output ``Q``. Subclasses give :meth:`flow` and, if they have internal
+    states, :meth:`internal_rates`."""
+
+    @abc.abstractmethod
+    def flow(self, pressures, z):
+        """Q [m³/s] from the first port's node to the second's, given the two
+        port pressures [Pa] and the internal states z."""
+
+    def internal_rates(self, t, pressures, z):
+        """dz/dt (none unless overridden)."""
+        return z
+
+    def rates(self, t, pressures, z):
+        q = self.flow(pressures, z)
+        return jnp.stack([-q, q]), self.internal_rates(t, pressures, z)
+
+    def outputs(self, t, pressures, z):
+        return {"Q": self.flow(pressures, z)}
+
+    output_units: ClassVar[dict] = {"Q": "m^3/s"}

@@ -3,16 +3,15 @@
 from typing import ClassVar
 
 import equinox as eqx
-import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
 from ..orifice import orifice_pressure_factor
 from ._opening import pressure_opening
-from .base import AbstractElement
+from .base import AbstractTwoPortElement
 
 
-class CheckValve(AbstractElement):
+class CheckValve(AbstractTwoPortElement):
     """A spring-loaded poppet that opens with the pressure difference:
 
         Δp = P_in − P_out,  s = clip((Δp − p_c)/Δp_o, 0, 1),  Q = K s φ(Δp)
@@ -42,16 +41,7 @@ class CheckValve(AbstractElement):
         check_fields(self, positive=("flow_coefficient", "opening_range"),
                      nonnegative=("cracking_pressure",))
 
-    def flow(self, pressures):
+    def flow(self, pressures, z=None):
         dp = pressures[0] - pressures[1]
         s = pressure_opening(dp - self.cracking_pressure, self.opening_range)
         return self.flow_coefficient * s * orifice_pressure_factor(dp)
-
-    def rates(self, t, pressures, z):
-        q = self.flow(pressures)
-        return jnp.stack([-q, q]), z
-
-    def outputs(self, t, pressures, z):
-        return {"Q": self.flow(pressures)}
-
-    output_units: ClassVar[dict] = {"Q": "m^3/s"}

@@ -8,10 +8,10 @@ from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
 from ._opening import pressure_opening
-from .base import AbstractElement
+from .base import AbstractTwoPortElement
 
 
-class CompensatedPump(AbstractElement):
+class CompensatedPump(AbstractTwoPortElement):
     """A variable pump whose compensator destrokes it as the outlet pressure
     approaches the setting p_set:
 
@@ -71,12 +71,6 @@ class CompensatedPump(AbstractElement):
         return (z[0] * self.max_displacement * self.speed
                 - self.leakage_coefficient * (pressures[1] - pressures[0]))
 
-    def rates(self, t, pressures, z):
-        q = self.flow(pressures, z)
+    def internal_rates(self, t, pressures, z):
         de = (self.steady_fraction(pressures) - z[0]) / self.time_constant
-        return jnp.stack([-q, q]), jnp.reshape(de, (1,))
-
-    def outputs(self, t, pressures, z):
-        return {"Q": self.flow(pressures, z)}
-
-    output_units: ClassVar[dict] = {"Q": "m^3/s"}
+        return jnp.reshape(de, (1,))

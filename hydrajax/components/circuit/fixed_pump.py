@@ -3,14 +3,13 @@
 from typing import ClassVar
 
 import equinox as eqx
-import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
-from .base import AbstractElement
+from .base import AbstractTwoPortElement
 
 
-class FixedDisplacementPump(AbstractElement):
+class FixedDisplacementPump(AbstractTwoPortElement):
     """Q = D·ω − C_l·(P_out − P_in): the geometric delivery D·ω less the internal
     leakage, laminar in the pressure rise (Merritt, *Hydraulic Control Systems*,
     1967, on pumps and motors). D is per radian; a catalogue's displacement per
@@ -36,16 +35,7 @@ class FixedDisplacementPump(AbstractElement):
         check_fields(self, positive=("displacement",),
                      nonnegative=("speed", "leakage_coefficient"))
 
-    def flow(self, pressures):
+    def flow(self, pressures, z=None):
         """Delivered flow Q [m³/s]."""
         return (self.displacement * self.speed
                 - self.leakage_coefficient * (pressures[1] - pressures[0]))
-
-    def rates(self, t, pressures, z):
-        q = self.flow(pressures)
-        return jnp.stack([-q, q]), z
-
-    def outputs(self, t, pressures, z):
-        return {"Q": self.flow(pressures)}
-
-    output_units: ClassVar[dict] = {"Q": "m^3/s"}

@@ -3,15 +3,14 @@
 from typing import ClassVar
 
 import equinox as eqx
-import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
 from ..orifice import orifice_pressure_factor
-from .base import AbstractElement
+from .base import AbstractTwoPortElement
 
 
-class FixedOrifice(AbstractElement):
+class FixedOrifice(AbstractTwoPortElement):
     """A restriction of fixed area: Q_ab = K φ(P_a − P_b), φ(Δp) = sgn(Δp)|Δp|^½,
     with the optional laminar transition of :func:`orifice_pressure_factor`.
     K = C_d A √(2/ρ) for an orifice of area A and discharge coefficient C_d.
@@ -34,16 +33,7 @@ class FixedOrifice(AbstractElement):
     def __check_init__(self):
         check_fields(self, positive=("flow_coefficient",), nonnegative=("transition_pressure",))
 
-    def flow(self, pressures):
+    def flow(self, pressures, z=None):
         """Q_ab [m³/s]."""
         return self.flow_coefficient * orifice_pressure_factor(
             pressures[0] - pressures[1], self.transition_pressure)
-
-    def rates(self, t, pressures, z):
-        q = self.flow(pressures)
-        return jnp.stack([-q, q]), z
-
-    def outputs(self, t, pressures, z):
-        return {"Q": self.flow(pressures)}
-
-    output_units: ClassVar[dict] = {"Q": "m^3/s"}

@@ -7,10 +7,10 @@ import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
-from .base import AbstractElement
+from .base import AbstractTwoPortElement
 
 
-class ReliefValve(AbstractElement):
+class ReliefValve(AbstractTwoPortElement):
     """Relieves the inlet node to the outlet (tank) above the cracking pressure:
 
         Q_ss = G · max(P_in − P_out − p_c, 0)
@@ -68,15 +68,7 @@ class ReliefValve(AbstractElement):
     def flow(self, pressures, z):
         return self.static_flow(pressures) if self.time_constant is None else z[0]
 
-    def rates(self, t, pressures, z):
-        q = self.flow(pressures, z)
+    def internal_rates(self, t, pressures, z):
         if self.time_constant is None:
-            dz = z
-        else:
-            dz = jnp.reshape((self.static_flow(pressures) - z[0]) / self.time_constant, (1,))
-        return jnp.stack([-q, q]), dz
-
-    def outputs(self, t, pressures, z):
-        return {"Q": self.flow(pressures, z)}
-
-    output_units: ClassVar[dict] = {"Q": "m^3/s"}
+            return z
+        return jnp.reshape((self.static_flow(pressures) - z[0]) / self.time_constant, (1,))
