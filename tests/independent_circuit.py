@@ -65,3 +65,32 @@ def rhs(t, y):
 def initial_state():
     n = P["segments"]
     return np.concatenate([[P["p0"], P["p0"], 0.0], np.zeros(n), np.full(n - 1, P["p0"])])
+
+
+#: The record shipped as ``sweeps/data/supply_rig_record.csv`` (the circuit of
+#: ``sweeps/circuits/supply_rig.toml``): noise seed, samples, noise σ [Pa].
+RECORD = dict(seed=3, samples=100, t_end=2.5, sigma=2.0e4)
+
+
+def record():
+    """(t [s], P_S [bar], P_L [bar]): the pressures at S and L from ``rhs`` (LSODA at
+    rtol 1e-10) plus Gaussian noise of σ = RECORD["sigma"], as the CSV holds them."""
+    from scipy.integrate import solve_ivp
+
+    t = np.linspace(RECORD["t_end"] / RECORD["samples"], RECORD["t_end"], RECORD["samples"])
+    sol = solve_ivp(rhs, (0.0, RECORD["t_end"]), initial_state(), method="LSODA", t_eval=t,
+                    rtol=1e-10, atol=1e-12)
+    assert sol.success
+    rng = np.random.default_rng(RECORD["seed"])
+    p_s = sol.y[0] + RECORD["sigma"] * rng.standard_normal(t.size)
+    p_l = sol.y[1] + RECORD["sigma"] * rng.standard_normal(t.size)
+    return t, p_s / 1e5, p_l / 1e5
+
+
+def write_record(path):
+    """Write :func:`record` as CSV (columns t, P_S, P_L; pressures in bar)."""
+    t, p_s, p_l = record()
+    with open(path, "w") as f:
+        f.write("t,P_S,P_L\n")
+        for row in zip(t, p_s, p_l):
+            f.write(",".join(f"{v:.10g}" for v in row) + "\n")

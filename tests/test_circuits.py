@@ -354,37 +354,6 @@ def test_a_node_above_the_rated_pressure_stops_the_solve_with_a_status():
     assert float(r.final_state[0]) > 1.1e6 and float(r.t_final) < 1.0
 
 
-# -- fitting a circuit's parameters by path ----------------------------------------
-
-def test_fit_recovers_relief_and_accumulator_parameters_from_an_independent_record():
-    """The supply circuit's pressure at S, simulated by the independent
-    right-hand side (scipy LSODA) with 20 kPa of noise, fitted for the relief
-    valve's flow gradient and the accumulator's precharge from starts 30 % off:
-    both land within three standard errors of the truth."""
-    from hydrajax.workflows.fitting import FitParameter, FitSettings, fit, time_series_channel
-
-    ts = np.linspace(0.05, 2.5, 50)
-    ref = solve_ivp(ic.rhs, (0.0, 2.5), ic.initial_state(), method="LSODA", t_eval=ts,
-                    rtol=1e-10, atol=1e-12)
-    sigma = 2e4
-    observed = ref.y[0] + sigma * np.random.default_rng(3).standard_normal(ts.size)
-    truth = {"G": ic.P["gradient"], "p0": ic.P["precharge"]}
-    c = eqx.tree_at(lambda s: (s.elements["relief"].flow_gradient,
-                               s.elements["acc"].precharge_pressure),
-                    _supply_side(), (1.3 * truth["G"], 0.7 * truth["p0"]))
-    params = [FitParameter("G", "elements.relief.flow_gradient", 1e-11, 1e-8, "log",
-                           "m^3/(s Pa)"),
-              FitParameter("p0", "elements.acc.precharge_pressure", 1e6, 9e6, "log", "Pa")]
-    channel = time_series_channel("S", ts, observed, sigma,
-                                  SolverSettings("tsit5", 1e-8, 1e-9, 100_000), unit="Pa")
-    result = fit(c, params, [channel], FitSettings(1e-8, 1e-8, 50))
-    assert bool(result.converged)
-    for j, name in enumerate(("G", "p0")):
-        est, se = float(result.estimates[j]), float(result.standard_errors[j])
-        assert abs(est - truth[name]) < 3 * se, (name, est, se)
-        assert abs(est / truth[name] - 1) < 0.01, name
-
-
 def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
     """The singular-perturbation loop of Chapter 5 (its plant and nominal model
     from the study's module) with the controller reading the circuit's states:

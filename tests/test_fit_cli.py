@@ -160,7 +160,8 @@ def test_bad_inputs_give_clear_errors(fitted, bench_folder, tmp_path, capsys):
     wrong_kind = tmp_path / "kind.toml"
     wrong_kind.write_text('kind = "servo"\n' + CONFIG.read_text())
     assert main(["fit", str(wrong_kind), "--out", str(tmp_path / "o")]) == 2
-    assert "kind.toml: kind: expected 'actuator', or no kind" in capsys.readouterr().err
+    assert ("kind.toml: kind: expected 'actuator' or 'circuit', or no kind"
+            in capsys.readouterr().err)
     no_flow = tmp_path / "no_flow.toml"
     text = CONFIG.read_text().replace("[curves.flow_gain]", '[curves.flow]\nkind = "leakage"')
     no_flow.write_text(text)

@@ -8,7 +8,11 @@ A configuration with ``kind = "actuator"`` (e.g. ``sweeps/fit_actuator.toml``)
 fits the grey-box actuator model to a sampled record instead: ``DIR/model.toml``
 (every parameter, standard errors, effects, windows, rms errors, data
 provenance), ``DIR/summary.json`` (the whole study) and
-``DIR/figures/actuator_fit``. Relative data paths are resolved against the
+``DIR/figures/actuator_fit``. A configuration with ``kind = "circuit"`` (e.g.
+``sweeps/fit_supply_circuit.toml``) fits named values of a circuit file to
+measured states and outputs: ``DIR/model.toml`` (each value with its standard
+error, the misfit per channel), ``DIR/summary.json`` and
+``DIR/figures/circuit_fit``. Relative data paths are resolved against the
 current directory; ``--data`` overrides ``[data] folder`` (or ``[data] file``).
 ``hydrajax predict DIR/model.toml`` evaluates the model on new inputs. Exit
 codes: 0 done (also when the fit did not converge: the model file says so), 2
@@ -24,11 +28,13 @@ from pathlib import Path
 from .._checks import ParameterError
 from ..io.errors import DataError
 from ..io.json_files import write_json
-from ..io.schema import ConfigError, read_toml
+from ..io.schema import ConfigError, read_toml, write_toml
 from ..units import unit_suffix
 from ..workflows import actuator
-from ..workflows.fitting import servovalve_bench
+from ..workflows.fitting import circuit_record, servovalve_bench
+from .config.circuit_fit import load_circuit_fit
 from .figures.actuator import actuator_fit_figure
+from .figures.circuit_fit import circuit_fit_figure
 from .figures.fitting import bench_fit_figures
 
 
@@ -50,9 +56,20 @@ def run_fit(args) -> int:
             config = actuator.load_config(args.config, args.data)
             fitted = actuator.fit_record(config, progress=lambda m: print(m, file=sys.stderr))
             report = _actuator_report
+        elif raw.get("kind") == circuit_record.KIND:
+            config = load_circuit_fit(args.config, args.data)
+            try:
+                fitted = (config, circuit_record.fit_circuit_record(
+                    config.netlist, config.record, config.parameters, config.solver,
+                    config.fit))
+            except ParameterError as e:
+                raise ConfigError("\n".join(f"{args.config}: {line}"
+                                            for line in str(e).splitlines())) from None
+            report = _circuit_report
         elif "kind" in raw:
-            raise ConfigError(f"{args.config}: kind: expected {actuator.KIND!r}, or no kind "
-                              f"for a servovalve bench fit (got {raw['kind']!r})")
+            raise ConfigError(f"{args.config}: kind: expected {actuator.KIND!r} or "
+                              f"{circuit_record.KIND!r}, or no kind for a servovalve bench "
+                              f"fit (got {raw['kind']!r})")
         else:
             config = servovalve_bench.load_config(args.config, args.data)
             fitted = servovalve_bench.fit_servovalve_bench(config)
@@ -95,4 +112,25 @@ def _actuator_report(fitted, out: Path, figures: bool) -> None:
     print("free-simulation rms error [output unit]:")
     for w in ("fit", "test"):
         print(f"  {w:>4s} window: " + ", ".join(f"{k} {v:.4f}" for k, v in study.rms[w].items()))
+    print(f"wrote {out / 'model.toml'}")
+
+
+def _circuit_report(fitted, out: Path, figures: bool) -> None:
+    config, fit = fitted
+    summary = {"format": "hydrajax.fitted_circuit.v1", "circuit": str(config.circuit_file)}
+    summary |= fit.as_dict() | {
+        "data": {"file": config.record.path, "sha256": config.record.sha256,
+                 "rows": int(config.record.t.size)}}
+    write_toml(out / "model.toml", {k: v for k, v in summary.items() if k != "correlation"},
+               comment=f"Circuit values fitted by hydrajax fit {config.path}")
+    write_json(out / "summary.json", summary)
+    if figures:
+        circuit_fit_figure(out / "figures", config, fit)
+    print(fit.result.summary())
+    for name, values in summary["channels"].items():
+        print(f"  rms misfit {name} at the start: {values['rms_at_start']:.4g}"
+              f"{unit_suffix(values['unit'])}")
+    if fit.status.name != "SUCCESS":
+        print(f"warning: the fitted circuit's simulation over the record stopped: "
+              f"{fit.status.name}", file=sys.stderr)
     print(f"wrote {out / 'model.toml'}")

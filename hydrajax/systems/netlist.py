@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 
+import equinox as eqx
 import jax.numpy as jnp
 
 from ..components.actuators.cylinder import DoubleActingCylinder
@@ -45,6 +46,7 @@ from ..components.loads.rotary_inertia import RotaryInertia
 from ..components.supply import Supply
 from ..components.valves.proportional import UnifiedProportionalValve
 from .._checks import ParameterError
+from .base import AbstractSystem
 from .circuit import Circuit
 
 class _Needed:
@@ -383,3 +385,90 @@ class Netlist:
             controllers[valve] = SensedController(ctrl, sensors)
         return Circuit(nodes, elements, get("circuit.rated_pressure", self.rated_pressure),
                        sources, controllers)
+
+
+    def system(self, values: Mapping[str, object] | None = None) -> "NetlistSystem":
+        """The circuit as a system whose leaves are this netlist's values, addressed by
+        the same paths as :meth:`parameters` (what a fit moves; see :class:`NetlistSystem`)."""
+        flat = {path: v for path, (_, v, _) in self.parameters().items()}
+        flat.update(values or {})
+        tree: dict = {}
+        for path, v in flat.items():
+            *head, last = path.split(".")
+            node = tree
+            for key in head:
+                node = node.setdefault(key, {})
+            node[last] = v
+        netlist = self
+        return NetlistSystem(lambda leaves: netlist.build(leaves), tree)
+
+
+def _flatten(tree, prefix=""):
+    out = {}
+    for k, v in tree.items():
+        path = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flatten(v, path + "."))
+        else:
+            out[path] = v
+    return out
+
+
+class NetlistSystem(AbstractSystem):
+    """A netlist's circuit with every continuous value a leaf at its netlist path
+    (``elements.relief.flow_gradient``, ``fluid.bulk_modulus``,
+    ``elements.valve.command.amplitude``): the paths of :meth:`Netlist.parameters`,
+    so that a :class:`~hydrajax.workflows.fitting.FitParameter` or a sensitivity
+    names a value as the circuit file and the sweep axes do, even where one
+    value sets several leaves of the built :class:`~.circuit.Circuit` (the fluid's
+    β in every node). The circuit is built once per solve, inside the compiled
+    program (:meth:`prepared`). Make one with :meth:`Netlist.system`."""
+
+    build: Callable = eqx.field(static=True)
+    values: dict
+
+    def __getattr__(self, name):
+        # the paths start at the groups: elements.relief... = values["elements"]["relief"]...
+        values = self.__dict__.get("values")
+        if values is not None and name in values:
+            return values[name]
+        raise AttributeError(name)
+
+    def prepared(self) -> Circuit:
+        return self.build(_flatten(self.values)).prepared()
+
+    @property
+    def state_names(self):
+        return self.prepared().state_names
+
+    @property
+    def output_units(self) -> dict:
+        return self.prepared().output_units
+
+    def initial_state(self):
+        return self.prepared().initial_state()
+
+    def vector_field(self, t, y):
+        return self.prepared().vector_field(t, y)
+
+    def state_scale(self):
+        return self.prepared().state_scale()
+
+    def outputs(self, t, y):
+        return self.prepared().outputs(t, y)
+
+    def out_of_stroke(self, y):
+        return self.prepared().out_of_stroke(y)
+
+    def pressure_out_of_range(self, y, margin):
+        return self.prepared().pressure_out_of_range(y, margin)
+
+    @property
+    def limit_labels(self):
+        return self.prepared().limit_labels
+
+    def limit_flags(self, y, margin):
+        return self.prepared().limit_flags(y, margin)
+
+    def default_pressure_margin(self):
+        return self.prepared().default_pressure_margin()
