@@ -127,9 +127,9 @@ def _circuit_report(fitted, out: Path, figures: bool) -> None:
     if figures:
         circuit_fit_figure(out / "figures", config, fit)
     print(fit.result.summary())
-    for name, values in summary["channels"].items():
-        print(f"  rms misfit {name} at the start: {values['rms_at_start']:.4g}"
-              f"{unit_suffix(values['unit'])}")
+    print("  rms misfit at the start: " + ", ".join(
+        f"{name} {values['rms_at_start']:.4g}{unit_suffix(values['unit'])}"
+        for name, values in sorted(summary["channels"].items())))
     if fit.status.name != "SUCCESS":
         print(f"warning: the fitted circuit's simulation over the record stopped: "
               f"{fit.status.name}", file=sys.stderr)
