@@ -142,6 +142,7 @@ def _diagnose(curves, **kw):
     return diagnose_static(curves, 25e-3, start=(3.3e-6, 4.5e-4, 0.7), **kw)
 
 
+@pytest.mark.expensive
 def test_port_capacitance_is_named_and_recovered():
     # C = 1e-13 m^3/Pa: on the fast sweep (0.067 mA per row) the port lag shifts the
     # leakage peak by ~0.5 mA; held out whole, the slow sweep confirms it

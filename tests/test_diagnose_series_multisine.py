@@ -26,7 +26,15 @@ CASES = [
 NONE_CANDIDATES = ["coulomb_friction", "cylinder_leakage", "valve_lap"]
 
 
-@pytest.mark.parametrize("name, strength, rivals", CASES, ids=[c[0] for c in CASES])
+#: Seed 0 of each case. Coulomb friction (1.5 min on two cores) runs under -m
+#: expensive: the default suite names it on the independent simulator's record
+#: (test_diagnose_independent.py).
+DEFAULT_CASES = [pytest.param(*c, id=c[0],
+                              marks=[pytest.mark.expensive] * (c[0] == "coulomb_friction"))
+                 for c in CASES]
+
+
+@pytest.mark.parametrize("name, strength, rivals", DEFAULT_CASES)
 def test_hidden_effect_is_named(name, strength, rivals):
     # one seed here; ten under -m expensive (test_named_in_nine_of_ten_seeds)
     (rep,) = diagnose_seeds({name: strength}, MULTISINE, [name] + rivals, SEEDS[:1])
@@ -40,8 +48,8 @@ def test_clean_data_answers_none():
         assert rep["gap_after"] < 1.3
 
 
-@pytest.mark.parametrize("seeds", [SEEDS[:1], pytest.param(SEEDS, marks=pytest.mark.expensive)],
-                         ids=["seed0", "three_seeds"])
+@pytest.mark.expensive
+@pytest.mark.parametrize("seeds", [SEEDS[:1], SEEDS], ids=["seed0", "three_seeds"])
 def test_leak_and_spool_lag_are_alternatives_on_the_slow_multisine(seeds):
     # On a mass-damper load P_L ~ (b v + m a)/A, so a cross-port leak R_ip P_L takes
     # R_ip b/A^2 off the flow gain (absorbed by alpha) and acts as a spool lag

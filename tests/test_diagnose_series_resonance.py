@@ -18,7 +18,14 @@ CASES = [
 NONE_CANDIDATES = ["cylinder_leakage", "spool_dynamics", "entrained_air"]
 
 
-@pytest.mark.parametrize("name, strength, rivals", CASES, ids=[c[0] for c in CASES])
+#: Seed 0 of each case. Cross-port leakage and the spool lag (2–4 min each on two
+#: cores) run under -m expensive: the default suite finds a spool lag on the
+#: independent simulator's record (test_diagnose_independent_lag.py).
+DEFAULT_CASES = [pytest.param(*c, id=c[0], marks=[pytest.mark.expensive] * (c[0] != "entrained_air"))
+                 for c in CASES]
+
+
+@pytest.mark.parametrize("name, strength, rivals", DEFAULT_CASES)
 def test_hidden_effect_is_named(name, strength, rivals):
     # one seed here; ten under -m expensive (test_named_in_nine_of_ten_seeds)
     (rep,) = diagnose_seeds({name: strength}, RESONANCE, [name] + rivals, SEEDS[:1])
