@@ -219,6 +219,43 @@ def test_shipped_servo_loop_circuit_carries_the_chapter5_controller():
                                [float(theirs.reference(x)) for x in t], rtol=1e-12, atol=1e-15)
 
 
+def test_a_pid_controller_in_a_circuit_file_has_its_gains_and_its_integral_state(tmp_path):
+    """``kind = "pid"`` on the servo loop's valve: the gains are the Chapter 5
+    study's PID (:func:`loop.pid_gains`, given here in the file's units) and
+    the circuit carries the error integral as the state ``valve.z`` [m s]; an
+    unknown gain is named with the keys the kind takes."""
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    kp, ki, kd, ff = (float(g) for g in loop.pid_gains())
+    text = Path("sweeps/circuits/supply_servo_loop.toml").read_text()
+    start = text.index('kind = "singular_perturbation"')
+    end = text.index("reference = ", start)
+    pid = (f'kind = "pid"\nactuator = "cylinder"\nproportional_gain = {kp!r}\n'
+           f'integral_gain = "{ki!r} 1/s"\nderivative_gain = "{kd * 1e3!r} ms"\n'
+           f'feedforward_gain = "{ff!r} s"\ncommand_limit = "2 mm"\n')
+    path = tmp_path / "pid_loop.toml"
+    path.write_text(text[:start] + pid + text[end:])
+    netlist, _ = read_circuit_file(path)
+    circuit = netlist.build()
+    assert circuit.state_names[-1] == "valve.z" and circuit.state_units[-1] == "m s"
+    ctrl = circuit.controllers["valve"].controller
+    for field, value in (("proportional_gain", kp), ("integral_gain", ki),
+                         ("derivative_gain", kd), ("feedforward_gain", ff),
+                         ("command_limit", 2e-3)):
+        assert float(getattr(ctrl, field)) == pytest.approx(value, rel=1e-12), field
+    assert "controllers.valve.integral_gain" in netlist.parameters()
+    path.write_text(text[:start] + pid.replace("proportional_gain", "position_gain")
+                    + text[end:])
+    with pytest.raises(ConfigError) as err:
+        read_circuit_file(path)
+    assert str(err.value).splitlines() == [
+        f"{path}: circuit.controllers.valve.position_gain: unknown parameter; expected one "
+        "of: actuator, command_limit, derivative_gain, feedforward_gain, integral_gain, kind, "
+        "proportional_gain, reference",
+        f"{path}: circuit.controllers.valve.proportional_gain: required parameter missing "
+        "(K_P [1])"]
+
+
 def test_a_sweep_names_the_node_that_left_its_range(tmp_path):
     """A pump into a node drained by an orifice K: the node settles at
     (Q/K)², below the rated pressure at the low speed and above it (by more

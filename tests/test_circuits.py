@@ -384,6 +384,40 @@ def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
                                atol=1e-6 * float(np.max(np.abs(err_hand))))
 
 
+def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
+    """The Chapter 5 PID loop (IntegralActionSystem around ValveCylinderSystem): the
+    circuit carries z = ∫(x_d − x_p) dt as the state ``valve.z``; the same
+    right-hand side at random states (z included) and the same tracking error
+    over one period of the sine reference."""
+    from hydrajax.systems.circuit_plants import as_circuit
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    ref, period = loop.reference("sine")
+    hand = loop.system(ref, controller=loop.pid_controller(ref))
+    circ = as_circuit(hand)
+    order = ("cylinder.x_p", "cylinder.v_p", "chamber_1", "chamber_2", "valve.z")
+    assert circ.state_names[-1] == "valve.z" and circ.state_units[-1] == "m s"
+    perm = jnp.asarray([circ.state_index(n) for n in order])
+    np.testing.assert_allclose(circ.state_scale()[perm], hand.state_scale(), rtol=1e-15)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        y = jnp.asarray([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05),
+                         rng.uniform(3e6, 1e7), rng.uniform(3e6, 1e7), rng.uniform(-1e-4, 1e-4)])
+        t = float(rng.uniform(0.0, period))
+        yc = jnp.zeros(5).at[perm].set(y)
+        np.testing.assert_allclose(circ.vector_field(t, yc)[perm], hand.vector_field(t, y),
+                                   rtol=1e-13, atol=1e-12)
+    ts = jnp.linspace(0.0, period, 101)
+    settings = SolverSettings("tsit5", 1e-8, 1e-9, 200_000)
+    a, b = simulate(hand, ts, settings), simulate(circ, ts, settings)
+    assert int(a.status) == int(b.status) == 0
+    err_hand = np.asarray(a.states[:, 0]) - np.asarray(jax.vmap(ref)(ts))
+    np.testing.assert_allclose(b.outputs["valve.tracking_error"], err_hand, rtol=0,
+                               atol=1e-6 * float(np.max(np.abs(err_hand))))
+    np.testing.assert_allclose(b.states[:, perm[4]], a.states[:, 4], rtol=0,
+                               atol=1e-6 * float(np.max(np.abs(a.states[:, 4]))))
+
+
 def test_stribeck_friction_sets_the_steady_sliding_speed():
     """A load pushed by a constant force, both chambers vented through orifices
     K: steady sliding at v < 0 balances F against the chamber pressures

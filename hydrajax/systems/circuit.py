@@ -2,7 +2,8 @@
 
 State layout (``state_names``): the pressure of every node, in the order the
 nodes were given, then every element's internal states in the order the
-elements were given, named ``"element.state"`` (``"cylinder.x_p"``). Each node
+elements were given, named ``"element.state"`` (``"cylinder.x_p"``), then the
+controllers' states (a PID controller's error integral ``"valve.z"``). Each node
 obeys continuity with every connected element (see
 :mod:`hydrajax.components.circuit.base`):
 
@@ -30,6 +31,7 @@ from ..components.circuit.feedback import SensedController
 from ..components.inputs.constant import Constant
 from ..components.circuit.node import Node, PressureSource
 from .base import DEFAULT_PRESSURE_MARGIN_FRACTION, AbstractSystem
+from ..components.circuit.cylinder import VELOCITY_SCALE_RATE
 
 
 class CircuitError(ValueError):
@@ -65,6 +67,7 @@ class Circuit(AbstractSystem):
     port_index: tuple[tuple[int, ...], ...] = eqx.field(static=True)
     state_slices: tuple[tuple[int, int], ...] = eqx.field(static=True)
     sensor_index: dict[str, tuple[int, ...]] = eqx.field(static=True)
+    controller_slices: dict[str, tuple[int, int]] = eqx.field(static=True)
 
     def __init__(self, nodes: Mapping[str, Node], elements: Mapping[str, AbstractElement],
                  rated_pressure, sources: Mapping[str, PressureSource] | None = None,
@@ -98,6 +101,11 @@ class Circuit(AbstractSystem):
             slices.append((offset, offset + n_states))
             offset += n_states
         self.port_index, self.state_slices = tuple(index), tuple(slices)
+        own = {}
+        for valve, ctrl in self.controllers.items():
+            own[valve] = (offset, offset + len(ctrl.internal_state_names))
+            offset += len(ctrl.internal_state_names)
+        self.controller_slices = own
         names = self.state_names
         sensors = {}
         for valve, ctrl in self.controllers.items():
@@ -143,6 +151,8 @@ class Circuit(AbstractSystem):
         names = list(self.node_order)
         for name in self.element_order:
             names += [f"{name}.{s}" for s in self.elements[name].internal_state_names]
+        for valve, ctrl in self.controllers.items():
+            names += [f"{valve}.{s}" for s in ctrl.internal_state_names]
         return tuple(names)
 
     @property
@@ -150,6 +160,8 @@ class Circuit(AbstractSystem):
         units = ["Pa"] * len(self.node_order)
         for name in self.element_order:
             units += list(self.elements[name].internal_state_units)
+        for ctrl in self.controllers.values():
+            units += list(ctrl.internal_state_units)
         return tuple(units)
 
     def state_index(self, name: str) -> int:
@@ -163,7 +175,8 @@ class Circuit(AbstractSystem):
         """The element, with its command from its controller if it has one."""
         el = self.elements[name]
         if name in self.controllers:
-            u = self.controllers[name].command(t, self._measurement(y, name))
+            a, b = self.controller_slices[name]
+            u = self.controllers[name].command(t, self._measurement(y, name), y[a:b])
             el = eqx.tree_at(lambda e: e.command, el, Constant(u))
         return el
 
@@ -184,6 +197,8 @@ class Circuit(AbstractSystem):
         for k, name in enumerate(self.element_order):
             parts.append(self.elements[name].initial_internal_state(
                 jnp.stack([p_all[i] for i in self.port_index[k]])))
+        for ctrl in self.controllers.values():
+            parts.append(jnp.zeros((len(ctrl.internal_state_names),)))
         return jnp.concatenate(parts)
 
     def _port_pressures(self, y):
@@ -263,14 +278,23 @@ class Circuit(AbstractSystem):
             rate = stiffness[i] * inflow[i]
             floor = (y[i] <= self.nodes[m].fluid.vapour_pressure) & (rate < 0)
             dp.append(jnp.where(floor, 0.0, rate))
-        return jnp.concatenate([jnp.stack(dp), rates])
+        own = [ctrl.internal_rates(t, self._measurement(y, valve),
+                                   y[slice(*self.controller_slices[valve])])
+               for valve, ctrl in self.controllers.items()]
+        return jnp.concatenate([jnp.stack(dp), rates, *own])
 
     def state_scale(self):
         n = len(self.node_order)
         parts = [jnp.full((n,), self.rated_pressure)]
         for name in self.element_order:
             parts.append(self.elements[name].internal_scale(self.rated_pressure))
-        return jnp.concatenate(parts)
+        scale = jnp.concatenate(parts)
+        # a controller's error integral: its tracked position's scale over
+        # VELOCITY_SCALE_RATE (as IntegralActionSystem scales it)
+        own = [jnp.full((len(ctrl.internal_state_names),),
+                        scale[self.sensor_index[valve][0]] / VELOCITY_SCALE_RATE)
+               for valve, ctrl in self.controllers.items()]
+        return jnp.concatenate([scale, *own])
 
     def outputs(self, t, y):
         """Every node's pressure as ``"node.P"`` [Pa], every element's outputs

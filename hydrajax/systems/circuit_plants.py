@@ -21,6 +21,7 @@ from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.supply import Supply
 from ..components.valves.base import AbstractValve
 from .circuit import Circuit
+from .integral_action import IntegralActionSystem
 from .valve_cylinder import ValveCylinderSystem
 
 
@@ -68,9 +69,12 @@ def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
 SENSORS = ("cylinder.x_p", "cylinder.v_p", "chamber_1", "chamber_2")
 
 
-def as_circuit(plant: ValveCylinderSystem) -> Circuit:
-    """:func:`valve_cylinder_circuit` of a :class:`ValveCylinderSystem` (open loop,
-    or closed by a controller that needs no state of its own)."""
+def as_circuit(plant: ValveCylinderSystem | IntegralActionSystem) -> Circuit:
+    """:func:`valve_cylinder_circuit` of a :class:`ValveCylinderSystem` (open loop or
+    closed), or of an :class:`IntegralActionSystem` (the PID loop: the circuit
+    carries the error integral as ``valve.z``)."""
+    if isinstance(plant, IntegralActionSystem):
+        plant = plant.plant
     return valve_cylinder_circuit(plant.valve, plant.cylinder, plant.load, plant.supply,
                                   plant.controller, plant.initial_position,
                                   plant.initial_velocity, plant.initial_pressures)

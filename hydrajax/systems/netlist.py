@@ -37,6 +37,7 @@ from ..components.circuit import (
 )
 from ..components.circuit.feedback import SensedController
 from ..components.controllers.nominal import NominalPlant
+from ..components.controllers.pid import PIDController
 from ..components.controllers.singular_perturbation import SingularPerturbationController
 from ..components.inputs.constant import Constant
 from ..components.inputs.piecewise_linear import PiecewiseLinearSignal
@@ -225,8 +226,10 @@ NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
 
 
 #: Feedback controllers of a directional valve, by ``kind``: their parameters.
-#: The controller's nominal plant (everything but β) is the circuit's own
-#: cylinder and valve, with the supply pressure the controller assumes.
+#: The singular-perturbation controller's nominal plant (everything but β) is
+#: the circuit's own cylinder and valve, with the supply pressure the
+#: controller assumes; the PID controller (with velocity feed-forward) carries
+#: its error integral as the circuit state ``valve.z``.
 CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
     "singular_perturbation": {
         "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
@@ -234,6 +237,13 @@ CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
         "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
         "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
         "force_gain": ("m^2/(N s)", NEEDED, "K of eq. (5.11)"),
+        "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
+    },
+    "pid": {
+        "proportional_gain": ("1", NEEDED, "K_P"),
+        "integral_gain": ("1/s", 0.0, "K_I"),
+        "derivative_gain": ("s", 0.0, "K_D"),
+        "feedforward_gain": ("s", 0.0, "velocity feed-forward 1/G_v"),
         "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
     },
 }
@@ -375,12 +385,17 @@ class Netlist:
             ref = REFERENCES[spec.reference][1](
                 given(f"controllers.{valve}.reference", spec.reference_values))
             act, valve_el = elements[spec.actuator], elements[valve]
-            nominal = NominalPlant.from_components(
-                valve_el.valve, act.cylinder, act.load,
-                Supply(v["supply_pressure"], v["return_pressure"]))
-            ctrl = SingularPerturbationController.from_bandwidth(
-                nominal, ref, v["natural_frequency"], v["damping_ratio"], v["force_gain"],
-                v["command_limit"])
+            if spec.kind == "pid":
+                ctrl = PIDController(ref, v["proportional_gain"], v["integral_gain"],
+                                     v["derivative_gain"], v["feedforward_gain"],
+                                     v["command_limit"])
+            else:
+                nominal = NominalPlant.from_components(
+                    valve_el.valve, act.cylinder, act.load,
+                    Supply(v["supply_pressure"], v["return_pressure"]))
+                ctrl = SingularPerturbationController.from_bandwidth(
+                    nominal, ref, v["natural_frequency"], v["damping_ratio"],
+                    v["force_gain"], v["command_limit"])
             sensors = (f"{spec.actuator}.x_p", f"{spec.actuator}.v_p", *act.ports)
             controllers[valve] = SensedController(ctrl, sensors)
         return Circuit(nodes, elements, get("circuit.rated_pressure", self.rated_pressure),
