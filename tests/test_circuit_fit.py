@@ -66,6 +66,27 @@ def test_summary_json_holds_the_model_file_numbers_and_the_figure_is_written(fit
     assert (fitted / "figures" / "circuit_fit.png").stat().st_size > 0
 
 
+def test_predict_reproduces_the_fitted_misfit_from_the_model_file(fitted, tmp_path, capsys):
+    """``hydrajax predict`` of the model file on the record it was fitted to: the
+    input columns kept, one predicted column per fitted channel, whose rms
+    distance to the measured column (in bar) is the fit's misfit."""
+    out = tmp_path / "pred.csv"
+    assert main(["predict", str(fitted / "model.toml"), "--input", str(RECORD),
+                 "--out", str(out)]) == 0
+    assert "SUCCESS" in capsys.readouterr().out
+    m = tomllib.loads((fitted / "model.toml").read_text())
+    with open(out) as f:
+        header = f.readline().strip().split(",")
+    assert header == ["t", "P_S", "P_L", "S.P_predicted [Pa]", "L.P_predicted [Pa]"]
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    for measured, predicted, name in ((1, 3, "S.P"), (2, 4, "L.P")):
+        rms = np.sqrt(np.mean((table[:, predicted] - 1e5 * table[:, measured]) ** 2))
+        assert rms == pytest.approx(m["channels"][name]["rms"], rel=1e-6), name
+    assert main(["predict", str(fitted / "model.toml"), "--input", str(RECORD),
+                 "--out", str(out), "--column", "time"]) == 2
+    assert "no time column 'time'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("edit, shown", [
     (('path = "elements.relief.flow_gradient"', 'path = "elements.relief.gradient"'),
      "parameters[0].path: 'elements.relief.gradient' is not a parameter of supply_rig.toml; "

@@ -28,11 +28,11 @@ from pathlib import Path
 from .._checks import ParameterError
 from ..io.errors import DataError
 from ..io.json_files import write_json
-from ..io.schema import ConfigError, read_toml, write_toml
+from ..io.schema import ConfigError, read_toml
 from ..units import unit_suffix
 from ..workflows import actuator
 from ..workflows.fitting import circuit_record, servovalve_bench
-from .config.circuit_fit import load_circuit_fit
+from .config.circuit_fit import load_circuit_fit, write_circuit_model
 from .figures.actuator import actuator_fit_figure
 from .figures.circuit_fit import circuit_fit_figure
 from .figures.fitting import bench_fit_figures
@@ -117,12 +117,7 @@ def _actuator_report(fitted, out: Path, figures: bool) -> None:
 
 def _circuit_report(fitted, out: Path, figures: bool) -> None:
     config, fit = fitted
-    summary = {"format": "hydrajax.fitted_circuit.v1", "circuit": str(config.circuit_file)}
-    summary |= fit.as_dict() | {
-        "data": {"file": config.record.path, "sha256": config.record.sha256,
-                 "rows": int(config.record.t.size)}}
-    write_toml(out / "model.toml", {k: v for k, v in summary.items() if k != "correlation"},
-               comment=f"Circuit values fitted by hydrajax fit {config.path}")
+    summary = write_circuit_model(out / "model.toml", config, fit)
     write_json(out / "summary.json", summary)
     if figures:
         circuit_fit_figure(out / "figures", config, fit)

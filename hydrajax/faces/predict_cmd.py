@@ -11,7 +11,10 @@ pressure), ports blocked, at the model's supply pressure; a diagnosed valve
 model with a rate effect simulates the rows in file order at ``--rate`` (or the
 rate of the files it was diagnosed on). A fitted actuator
 takes a CSV with columns ``k`` and ``u`` and adds ``p_predicted [output unit]``,
-simulated from rest at the first row. Exit codes: 0 done, 2 invalid model file,
+simulated from rest at the first row. A fitted circuit takes a CSV with a
+time column ``t`` [s] (``--column`` names another; ``--rate`` for rows at equal
+intervals from t = 0) and adds the output of every channel it was fitted to,
+simulated from the circuit's initial state at t = 0. Exit codes: 0 done, 2 invalid model file,
 input or option.
 """
 
@@ -28,6 +31,7 @@ from ..io.tables import write_prediction
 from ..workflows import actuator as _actuator_formats  # noqa: F401  (registers its format)
 from ..workflows import diagnosis as _diagnosis_formats  # noqa: F401  (registers its formats)
 from ..workflows.fitting import servovalve_bench as _valve_format  # noqa: F401  (registers it)
+from .config import circuit_fit as _circuit_format  # noqa: F401  (registers it)
 
 
 def register(subparsers) -> None:
@@ -38,7 +42,8 @@ def register(subparsers) -> None:
     p.add_argument("--input", type=Path, required=True, help="input file (bench export or CSV)")
     p.add_argument("--out", type=Path, required=True, help="output CSV")
     p.add_argument("--column", default=None, help="servovalve model: input column holding the "
-                   "current (default: the first column whose unit is a current)")
+                   "current (default: the first column whose unit is a current); fitted "
+                   "circuit: the time column (default t)")
     p.add_argument("--initial-state", choices=("data", "model"), default="data",
                    help="diagnosed time-series model: start from the mean of the input's first "
                         "rows (data, default) or from the state fitted to the diagnosed record "

@@ -37,6 +37,11 @@
 :func:`load_circuit_fit` checks the file, reads the circuit and the record,
 converts every quantity to the SI unit of the path or output it belongs to,
 and reports every problem at once, one line each, naming the file and key.
+:func:`write_circuit_model` writes the fitted model file
+(``hydrajax.fitted_circuit.v1``); ``hydrajax predict`` reads it back
+(:data:`MODEL_FORMAT`): the circuit file with the fitted values, simulated at
+the times of the input's ``t`` column [s] (or of ``--rate``), adding each
+fitted channel's output.
 """
 
 from __future__ import annotations
@@ -53,13 +58,21 @@ from pydantic import StrictFloat, StrictInt, StrictStr
 from ..._checks import ParameterError
 from ...io.cells import finite_number
 from ...io.errors import DataError
-from ...io.schema import ConfigError, Strict, load
+from ...io.model_files import ModelFormat, Prediction, PredictOptions, register_format
+from ...io.schema import ConfigError, Strict, load, read_toml, write_toml
 from ...io.tables import read_csv_table
+from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
+from ...kernel.status import Status
 from ...systems.netlist import Netlist
 from ...units import QuantityError, factor, to_si
 from ...workflows.fitting import FitSettings
-from ...workflows.fitting.circuit_record import CircuitParameter, CircuitRecord, RecordChannel
+from ...workflows.fitting.circuit_record import (
+    CircuitFit,
+    CircuitParameter,
+    CircuitRecord,
+    RecordChannel,
+)
 from .circuit import read_circuit_file
 from .schema import SolverConfig
 
@@ -263,3 +276,75 @@ def load_circuit_fit(path, data_override=None) -> CircuitFitConfig:
     if problems:
         raise ConfigError("\n".join(problems))
     return CircuitFitConfig(path, circuit_file, netlist, record, tuple(parameters), solver, fit)
+
+
+#: The ``format`` of a fitted circuit's model file.
+FORMAT = "hydrajax.fitted_circuit.v1"
+
+
+def write_circuit_model(path: Path, config: CircuitFitConfig, fit: CircuitFit) -> dict:
+    """Write the model file of ``fit`` (every value with its standard error, the
+    misfit per channel, the solver, the record's provenance); returns its
+    contents with the correlation matrix added (for ``summary.json``)."""
+    summary = {"format": FORMAT, "circuit": str(config.circuit_file)}
+    summary |= fit.as_dict() | {
+        "solver": {"name": config.solver.solver, "rtol": float(config.solver.rtol),
+                   "atol": float(config.solver.atol), "max_steps": config.solver.max_steps},
+        "data": {"file": config.record.path, "sha256": config.record.sha256,
+                 "rows": int(config.record.t.size)}}
+    write_toml(path, {k: v for k, v in summary.items() if k != "correlation"},
+               comment=f"Circuit values fitted by hydrajax fit {config.path}")
+    return summary
+
+
+def _predict(model: Path, input_path: Path, options: PredictOptions) -> Prediction:
+    options.reject_unused(model, "a fitted circuit", uses=("column", "rate"))
+    raw = read_toml(model)
+    try:
+        circuit_file = Path(raw["circuit"])
+        values = {p: float(v["value"]) for p, v in raw["parameters"].items()}
+        outputs = {name: v["unit"] for name, v in raw["channels"].items()}
+        s = raw["solver"]
+        solver = SolverSettings(s["name"], s["rtol"], s["atol"], s["max_steps"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ConfigError(f"{model}: not a complete {FORMAT} file ({err!r} missing or "
+                          "unreadable); write it again with hydrajax fit") from None
+    netlist, _ = read_circuit_file(circuit_file)
+    unknown = [p for p in values if p not in netlist.parameters()]
+    if unknown:
+        raise ConfigError(f"{model}: parameters: {unknown} are not parameters of "
+                          f"{circuit_file} (has the circuit file changed since the fit?)")
+    header, rows = read_csv_table(input_path)
+    column = options.column or "t"
+    if options.rate is not None:
+        if not options.rate > 0:
+            raise ConfigError(f"--rate {options.rate}: expected a sample rate > 0 [Hz]")
+        t = np.arange(len(rows)) / options.rate
+    elif column in header:
+        j = header.index(column)
+        t = np.asarray([finite_number(r[j] if j < len(r) else "", input_path, i + 2, column,
+                                      DataError) for i, r in enumerate(rows)])
+    else:
+        raise DataError(f"{input_path}: no time column {column!r} in {list(header)}; name it "
+                        "with --column, or give --rate HZ for rows at equal intervals from t = 0")
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if bad.size or (t.size and t[0] < 0):
+        j = int(bad[0]) + 1 if bad.size else 0
+        raise DataError(f"{input_path}, line {j + 2}, column {column!r}: t = {t[j]:g} s; the "
+                        "time must be >= 0 (from the circuit's initial state) and increase")
+    system = netlist.system(values)
+    result = simulate(system, np.asarray(t, float), solver)
+    predicted = {}
+    for name, unit in outputs.items():
+        if name in system.state_names:
+            series = result.states[:, system.state_names.index(name)]
+        else:
+            series = result.outputs[name]
+        predicted[name] = (np.asarray(series), unit)
+    return Prediction(header, rows, predicted,
+                      f"simulated {circuit_file.name} with the fitted values: "
+                      f"{Status(int(result.status)).name}")
+
+
+#: ``hydrajax predict`` on a fitted circuit's model file.
+MODEL_FORMAT = register_format(ModelFormat(FORMAT, 'hydrajax fit (kind = "circuit")', _predict))
