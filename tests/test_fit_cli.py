@@ -232,7 +232,7 @@ def test_help_lists_every_command_without_importing_them():
     assert lines[-1] == "[]"
     listed = {line.split()[0]: " ".join(line.split()[1:]) for line in lines
               if line.startswith("    ") and not line.startswith("     ")}
-    assert list(listed) == ["run", "fit", "predict", "chart", "diagnose", "linearise"]
+    assert list(listed) == ["run", "fit", "predict", "chart", "diagnose", "linearise", "design"]
     assert listed == {name: help_line for name, (_, help_line) in COMMANDS.items()}
 
 

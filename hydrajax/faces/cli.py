@@ -25,11 +25,12 @@ COMMANDS = {
               "a-priori accuracy of the simplified valve model from the stored chart"),
     "diagnose": ("hydrajax.faces.diagnose_cmd", "find the effect the model is missing"),
     "linearise": ("hydrajax.faces.linearise_cmd", "poles and frequency response of a circuit"),
+    "design": ("hydrajax.faces.design_cmd", "design the excitation of a diagnosis test"),
 }
 
 #: Commands that compile programs: they take ``--no-cache`` and use the program
 #: cache (:mod:`hydrajax.kernel.program_cache`) and every CPU core otherwise.
-COMPILING = ("run", "fit", "predict", "diagnose")
+COMPILING = ("run", "fit", "predict", "diagnose", "design")
 
 
 def plain_text(text: str) -> str:
