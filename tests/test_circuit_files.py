@@ -256,6 +256,33 @@ def test_a_pid_controller_in_a_circuit_file_has_its_gains_and_its_integral_state
         "(K_P [1])"]
 
 
+def test_a_feedback_linearising_controller_in_a_circuit_file_is_the_studys(tmp_path):
+    """``kind = "feedback_linearising"`` on the servo loop's valve, with the Chapter 5
+    study's ω_n, ζ, λ = β_nom K and β_nom: the gains and the nominal plant are those
+    of the study's baseline (:func:`loop.feedback_linearising_controller`)."""
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    text = Path("sweeps/circuits/supply_servo_loop.toml").read_text()
+    lam = loop.NOMINAL_BULK_MODULUS * loop.FORCE_GAIN
+    fl = text.replace('kind = "singular_perturbation"', 'kind = "feedback_linearising"').replace(
+        'force_gain = "1e-6 m^2/(N s)"',
+        f'force_rate = "{lam!r} 1/s"\nnominal_bulk_modulus = "{loop.NOMINAL_BULK_MODULUS!r} Pa"')
+    path = tmp_path / "fl_loop.toml"
+    path.write_text(fl)
+    netlist, _ = read_circuit_file(path)
+    ours = netlist.build().controllers["valve"].controller
+    theirs = loop.feedback_linearising_controller(loop.sine_reference())
+    assert type(ours) is type(theirs)
+    for field in ("areas", "volumes", "flow_coefficient", "supply_pressure", "mass", "damping",
+                  "stiffness"):
+        np.testing.assert_allclose(getattr(ours.nominal, field), getattr(theirs.nominal, field),
+                                   rtol=1e-12, err_msg=field)
+    for field in ("position_gain", "velocity_gain", "force_rate", "nominal_bulk_modulus",
+                  "command_limit"):
+        assert float(getattr(ours, field)) == pytest.approx(float(getattr(theirs, field)),
+                                                            rel=1e-5), field
+
+
 def test_a_sweep_names_the_node_that_left_its_range(tmp_path):
     """A pump into a node drained by an orifice K: the node settles at
     (Q/K)², below the rated pressure at the low speed and above it (by more

@@ -36,6 +36,7 @@ from ..components.circuit import (
     ReliefValve,
 )
 from ..components.circuit.feedback import SensedController
+from ..components.controllers.feedback_linearising import FeedbackLinearisingController
 from ..components.controllers.nominal import NominalPlant
 from ..components.controllers.pid import PIDController
 from ..components.controllers.singular_perturbation import SingularPerturbationController
@@ -226,9 +227,9 @@ NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
 
 
 #: Feedback controllers of a directional valve, by ``kind``: their parameters.
-#: The singular-perturbation controller's nominal plant (everything but β) is
-#: the circuit's own cylinder and valve, with the supply pressure the
-#: controller assumes; the PID controller (with velocity feed-forward) carries
+#: The singular-perturbation and feedback-linearising controllers' nominal plant
+#: (everything but β) is the circuit's own cylinder and valve, with the supply
+#: pressure the controller assumes (k_p = ω_n², k_v = 2ζω_n, eq. 5.16); the PID controller (with velocity feed-forward) carries
 #: its error integral as the circuit state ``valve.z``.
 CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
     "singular_perturbation": {
@@ -237,6 +238,15 @@ CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
         "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
         "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
         "force_gain": ("m^2/(N s)", NEEDED, "K of eq. (5.11)"),
+        "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
+    },
+    "feedback_linearising": {
+        "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
+        "return_pressure": ("Pa", 0.0, "P_R the controller assumes"),
+        "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
+        "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
+        "force_rate": ("1/s", NEEDED, "λ, the rate of the force error"),
+        "nominal_bulk_modulus": ("Pa", NEEDED, "β_nom built into the law"),
         "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
     },
     "pid": {
@@ -393,9 +403,15 @@ class Netlist:
                 nominal = NominalPlant.from_components(
                     valve_el.valve, act.cylinder, act.load,
                     Supply(v["supply_pressure"], v["return_pressure"]))
-                ctrl = SingularPerturbationController.from_bandwidth(
-                    nominal, ref, v["natural_frequency"], v["damping_ratio"],
-                    v["force_gain"], v["command_limit"])
+                if spec.kind == "feedback_linearising":
+                    wn, zeta = v["natural_frequency"], v["damping_ratio"]
+                    ctrl = FeedbackLinearisingController(
+                        nominal, ref, wn**2, 2 * zeta * wn, v["force_rate"],
+                        v["nominal_bulk_modulus"], v["command_limit"])
+                else:
+                    ctrl = SingularPerturbationController.from_bandwidth(
+                        nominal, ref, v["natural_frequency"], v["damping_ratio"],
+                        v["force_gain"], v["command_limit"])
             sensors = (f"{spec.actuator}.x_p", f"{spec.actuator}.v_p", *act.ports)
             controllers[valve] = SensedController(ctrl, sensors)
         return Circuit(nodes, elements, get("circuit.rated_pressure", self.rated_pressure),
