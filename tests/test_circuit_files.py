@@ -376,7 +376,9 @@ def test_sensitivities_of_a_circuit_metric_match_central_differences(tmp_path):
         parameters = {list(paths)}
     """))
     spec = load_config(cfg).spec
-    compiled = compile_plan(plan_sweep(spec, chunk_size=5))
+    # five rows fed to the compiled call directly: one device, whatever an earlier
+    # in-process command set the host device count to
+    compiled = compile_plan(plan_sweep(spec, chunk_size=5, devices=1))
     h = 1e-4
     p0 = np.array([spec.parameters[p] for p in paths])
     rows = [p0.copy()]
