@@ -354,25 +354,20 @@ def test_a_node_above_the_rated_pressure_stops_the_solve_with_a_status():
     assert float(r.final_state[0]) > 1.1e6 and float(r.t_final) < 1.0
 
 
-def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
-    """The singular-perturbation loop of Chapter 5 (its plant and nominal model
-    from the study's module) with the controller reading the circuit's states:
-    the same right-hand side at random states, and the same tracking error over
-    one period of the sine reference."""
+def _loop_against_its_circuit(hand, ref, period, order, y_ranges, seed):
+    """``as_circuit(hand)``: the right-hand side at random states (``order``: the
+    circuit's names of ``hand``'s states, ``y_ranges`` their sampling ranges) and
+    the tracking error over one period; returns the circuit, the permutation and
+    both simulations."""
     from hydrajax.systems.circuit_plants import as_circuit
-    from hydrajax.workflows.bulk_modulus_robustness import loop
 
-    ref, period = loop.reference("sine")
-    hand = loop.system(ref)
     circ = as_circuit(hand)
-    perm = jnp.asarray([circ.state_index(n) for n in ("cylinder.x_p", "cylinder.v_p",
-                                                      "chamber_1", "chamber_2")])
-    rng = np.random.default_rng(1)
+    perm = jnp.asarray([circ.state_index(n) for n in order])
+    rng = np.random.default_rng(seed)
     for _ in range(3):
-        y = jnp.asarray([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05),
-                         rng.uniform(3e6, 1e7), rng.uniform(3e6, 1e7)])
+        y = jnp.asarray([rng.uniform(lo, hi) for lo, hi in y_ranges])
         t = float(rng.uniform(0.0, period))
-        yc = jnp.zeros(4).at[perm].set(y)
+        yc = jnp.zeros(len(order)).at[perm].set(y)
         np.testing.assert_allclose(circ.vector_field(t, yc)[perm], hand.vector_field(t, y),
                                    rtol=1e-13, atol=1e-12)
     ts = jnp.linspace(0.0, period, 101)
@@ -382,6 +377,24 @@ def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
     err_hand = np.asarray(a.states[:, 0]) - np.asarray(jax.vmap(ref)(ts))
     np.testing.assert_allclose(b.outputs["valve.tracking_error"], err_hand, rtol=0,
                                atol=1e-6 * float(np.max(np.abs(err_hand))))
+    return circ, perm, a, b
+
+
+#: (x_p, ẋ_p, P_1, P_2) sampling ranges of the random states.
+LOOP_STATES = ((-0.01, 0.01), (-0.05, 0.05), (3e6, 1e7), (3e6, 1e7))
+
+
+def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
+    """The singular-perturbation loop of Chapter 5 (its plant and nominal model
+    from the study's module) with the controller reading the circuit's states:
+    the same right-hand side at random states, and the same tracking error over
+    one period of the sine reference."""
+    from hydrajax.workflows.bulk_modulus_robustness import loop
+
+    ref, period = loop.reference("sine")
+    _loop_against_its_circuit(loop.system(ref), ref, period,
+                              ("cylinder.x_p", "cylinder.v_p", "chamber_1", "chamber_2"),
+                              LOOP_STATES, seed=1)
 
 
 def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
@@ -389,31 +402,15 @@ def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
     circuit carries z = ∫(x_d − x_p) dt as the state ``valve.z``; the same
     right-hand side at random states (z included) and the same tracking error
     over one period of the sine reference."""
-    from hydrajax.systems.circuit_plants import as_circuit
     from hydrajax.workflows.bulk_modulus_robustness import loop
 
     ref, period = loop.reference("sine")
     hand = loop.system(ref, controller=loop.pid_controller(ref))
-    circ = as_circuit(hand)
     order = ("cylinder.x_p", "cylinder.v_p", "chamber_1", "chamber_2", "valve.z")
+    circ, perm, a, b = _loop_against_its_circuit(hand, ref, period, order,
+                                                 LOOP_STATES + ((-1e-4, 1e-4),), seed=2)
     assert circ.state_names[-1] == "valve.z" and circ.state_units[-1] == "m s"
-    perm = jnp.asarray([circ.state_index(n) for n in order])
     np.testing.assert_allclose(circ.state_scale()[perm], hand.state_scale(), rtol=1e-15)
-    rng = np.random.default_rng(2)
-    for _ in range(3):
-        y = jnp.asarray([rng.uniform(-0.01, 0.01), rng.uniform(-0.05, 0.05),
-                         rng.uniform(3e6, 1e7), rng.uniform(3e6, 1e7), rng.uniform(-1e-4, 1e-4)])
-        t = float(rng.uniform(0.0, period))
-        yc = jnp.zeros(5).at[perm].set(y)
-        np.testing.assert_allclose(circ.vector_field(t, yc)[perm], hand.vector_field(t, y),
-                                   rtol=1e-13, atol=1e-12)
-    ts = jnp.linspace(0.0, period, 101)
-    settings = SolverSettings("tsit5", 1e-8, 1e-9, 200_000)
-    a, b = simulate(hand, ts, settings), simulate(circ, ts, settings)
-    assert int(a.status) == int(b.status) == 0
-    err_hand = np.asarray(a.states[:, 0]) - np.asarray(jax.vmap(ref)(ts))
-    np.testing.assert_allclose(b.outputs["valve.tracking_error"], err_hand, rtol=0,
-                               atol=1e-6 * float(np.max(np.abs(err_hand))))
     np.testing.assert_allclose(b.states[:, perm[4]], a.states[:, 4], rtol=0,
                                atol=1e-6 * float(np.max(np.abs(a.states[:, 4]))))
 

@@ -226,25 +226,27 @@ NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
         "initial_pressure": ("Pa", NEEDED, "P(t0)")}
 
 
+#: The nominal-plant and error-dynamics parameters of the model-based controllers.
+_MODEL_BASED = {
+    "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
+    "return_pressure": ("Pa", 0.0, "P_R the controller assumes"),
+    "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
+    "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
+}
 #: Feedback controllers of a directional valve, by ``kind``: their parameters.
-#: The singular-perturbation and feedback-linearising controllers' nominal plant
-#: (everything but β) is the circuit's own cylinder and valve, with the supply
-#: pressure the controller assumes (k_p = ω_n², k_v = 2ζω_n, eq. 5.16); the PID controller (with velocity feed-forward) carries
-#: its error integral as the circuit state ``valve.z``.
+#: The singular-perturbation and feedback-linearising controllers' nominal
+#: plant (everything but β) is the circuit's own cylinder and valve, with the
+#: supply pressure the controller assumes (k_p = ω_n², k_v = 2ζω_n, eq. 5.16);
+#: the PID controller (with velocity feed-forward) carries its error integral
+#: as the circuit state ``valve.z``.
 CONTROLLERS: dict[str, Mapping[str, tuple[str, object, str]]] = {
     "singular_perturbation": {
-        "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
-        "return_pressure": ("Pa", 0.0, "P_R the controller assumes"),
-        "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
-        "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
+        **_MODEL_BASED,
         "force_gain": ("m^2/(N s)", NEEDED, "K of eq. (5.11)"),
         "command_limit": ("m", NEEDED, "largest |x_v| commanded"),
     },
     "feedback_linearising": {
-        "supply_pressure": ("Pa", NEEDED, "P_S the controller assumes"),
-        "return_pressure": ("Pa", 0.0, "P_R the controller assumes"),
-        "natural_frequency": ("rad/s", NEEDED, "ω_n of the error dynamics (5.16)"),
-        "damping_ratio": ("1", NEEDED, "ζ of the error dynamics (5.16)"),
+        **_MODEL_BASED,
         "force_rate": ("1/s", NEEDED, "λ, the rate of the force error"),
         "nominal_bulk_modulus": ("Pa", NEEDED, "β_nom built into the law"),
         "command_limit": ("m", NEEDED, "largest |x_v| commanded"),

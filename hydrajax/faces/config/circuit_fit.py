@@ -72,6 +72,7 @@ from ...workflows.fitting.circuit_record import (
     CircuitParameter,
     CircuitRecord,
     RecordChannel,
+    measurable_units,
 )
 from .circuit import read_circuit_file
 from .schema import SolverConfig
@@ -240,9 +241,7 @@ def load_circuit_fit(path, data_override=None) -> CircuitFitConfig:
     except ConfigError as err:
         raise ConfigError(f"{path}: circuit: {err}") from None
     table = netlist.parameters()
-    system = netlist.system()
-    units = dict(zip(system.state_names, system.prepared().state_units))
-    units.update(system.output_units)
+    units = measurable_units(netlist)
     problems: list[str] = []
     parameters = []
     for i, p in enumerate(tables.parameters):

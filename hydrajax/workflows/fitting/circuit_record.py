@@ -131,6 +131,13 @@ class CircuitFit:
         }
 
 
+def measurable_units(netlist: Netlist) -> dict[str, str]:
+    """Every state and output of ``netlist``'s circuit → its SI unit (what a record
+    channel may measure)."""
+    circuit = netlist.build()
+    return dict(zip(circuit.state_names, circuit.state_units)) | dict(circuit.output_units)
+
+
 def _check(netlist: Netlist, record: CircuitRecord, parameters) -> dict:
     table = netlist.parameters()
     problems = []
@@ -144,9 +151,7 @@ def _check(netlist: Netlist, record: CircuitRecord, parameters) -> dict:
     paths = [p.path for p in parameters]
     for path in sorted({q for q in paths if paths.count(q) > 1}):
         problems.append(f"parameters: {path!r} is given more than once")
-    system = netlist.system()
-    units = dict(zip(system.state_names, system.prepared().state_units))
-    units.update(system.output_units)
+    units = measurable_units(netlist)
     for ch in record.channels:
         if ch.output not in units:
             problems.append(f"channels: {ch.output!r} is not a state or output of the "
