@@ -65,7 +65,8 @@ def smooth_input(n, seed):
 def reference(values, u, times):
     """The model's equations written out again, solved by scipy (Radau-free RK45, tight)."""
     v = {f: 0.0 for f in ("input_delay", "valve_lap", "flow_asymmetry", "coulomb_friction",
-                          "load_stiffness", "chamber_leakage", "air_stiffness")}
+                          "load_stiffness", "chamber_leakage", "air_stiffness",
+                          "flow_saturation")}
     v.update({"sign_width": 1e-3, "velocity_width": 1e-2, "minimum_root": 1e-3})
     v.update(values)
     spline = CubicSpline(times, u, bc_type="natural")
@@ -83,6 +84,7 @@ def reference(values, u, times):
         s = np.tanh(d / (v["sign_width"] * abs(g)))
         q = (1 + v["flow_asymmetry"] * s) * d * np.sqrt(max(1 - s * (p - p0) / ps,
                                                              v["minimum_root"]))
+        q = q / np.sqrt(1 + v["flow_saturation"] * q * q)
         dw = om * ((p - p0) - 2 * z * w - v["load_stiffness"] * x
                    - v["coulomb_friction"] * np.tanh(w / v["velocity_width"]))
         dp = om * np.exp(v["air_stiffness"] * (p - p0) / ps) * (
@@ -120,7 +122,7 @@ def test_system_matches_independent_solver_with_every_effect_on():
     times = np.arange(n, dtype=float)
     values = dict(TRUE, input_delay=2.3, valve_lap=0.05, flow_asymmetry=0.2,
                   coulomb_friction=0.1, load_stiffness=0.02, chamber_leakage=0.3,
-                  air_stiffness=0.5)
+                  air_stiffness=0.5, flow_saturation=0.3)
     ref = reference(values, u, times)
     system = build_system(u, times, values)
     np.testing.assert_allclose(system.initial_state(), ref[0], atol=1e-10)
@@ -149,6 +151,23 @@ def test_linearised_response_is_the_closed_form_transfer_function():
     # static gain 2 zeta G
     assert complex(system.linear_transfer_function(0.0)).real == pytest.approx(
         2 * TRUE["damping_ratio"] * TRUE["input_gain"], rel=1e-12)
+
+
+@pytest.mark.parametrize("saturation", [0.0, 0.05, 2.0])
+def test_saturated_steady_flow_is_the_closed_form(saturation):
+    # a step in a constant opening, p_s large, no spring: at the end the load moves at
+    # the flow the supply delivers, w = d / sqrt(1 + c d^2), and p - p0 = 2 zeta w
+    n = 400  # transients decay as exp(-zeta*omega*t) = exp(-19) by the last sample
+    times = np.arange(n, dtype=float)
+    du = 0.6
+    u = np.where(times < 20, TRUE["input_offset"], TRUE["input_offset"] + du)
+    values = dict(TRUE, supply_pressure=1e8, flow_saturation=saturation)
+    final = simulate_fixed_step(build_system(u, times, values), jnp.asarray(times), 4).states[-1]
+    d = TRUE["input_gain"] * du
+    w = d / np.sqrt(1 + saturation * d * d)
+    assert float(final[1]) == pytest.approx(w, rel=1e-6)
+    assert float(final[2]) - TRUE["output_offset"] == pytest.approx(
+        2 * TRUE["damping_ratio"] * w, rel=1e-6)
 
 
 def test_every_effect_is_off_at_zero_and_changes_the_output():
@@ -466,7 +485,7 @@ def test_fit_dispatches_on_kind_and_reports_a_bad_data_path(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text(cfg.read_text().replace("selection_samples = 288", "selection_samples = 500")
                    .replace("max_effects = 3", "max_effects = 3.0")
-                   .replace('"air_stiffness"]', '"air_stiffness", "backlash"]'))
+                   .replace('"flow_saturation"]', '"flow_saturation", "backlash"]'))
     assert main(["fit", str(bad), "--out", str(tmp_path / "o"), "--data",
                  str(tmp_path / "nowhere.csv")]) == 2
     err = capsys.readouterr().err
@@ -541,6 +560,9 @@ def test_real_record_full_study_from_the_cli(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     test = s["rms"]["test"]
     assert test["augmented"] < test["arx"] and test["baseline"] < test["arx"]
+    # the flow limit lets the hydraulic mode ring at large openings, as the record does
+    # after sample 390 (docs/fitting.md); no other candidate came near it on held-out rows
+    assert "flow_saturation" in s["effects"] and test["augmented"] < 0.8 * test["baseline"]
     assert (out / "figures" / "actuator_fit.png").exists()
     m = tomllib.loads((out / "model.toml").read_text())
     assert m["effects"] == s["effects"]

@@ -20,7 +20,8 @@ spring–mass pair carry the same rate, the model becomes, in output units,
     dx/dτ = w
     dw/dτ = ω (p − p_0) − 2ζω w − ω κ x − ω f_c tanh(w / w_ε)
     dp/dτ = ω e^{γ (p − p_0)/p_s} [q − w − λ (p − p_0)]
-    q     = g_s d √max(1 − s(d)(p − p_0)/p_s, m),   s(d) = tanh(d/(|G| ε))
+    q     = q_o / √(1 + c q_o²)                     (flow limit 1/√c)
+    q_o   = g_s d √max(1 − s(d)(p − p_0)/p_s, m),   s(d) = tanh(d/(|G| ε))
     d     = G [Δu − δ tanh(Δu/(|δ| + ε))],  Δu = u(τ − τ_d) − u_0   (opening, lap δ)
     g_s   = 1 + a s(d)                              (asymmetric orifice)
 
@@ -32,7 +33,16 @@ output units measured from p_0. The remaining parameters are the candidate
 effects of the baseline, each exactly off at 0: τ_d input delay (spool lag,
 transport delay), δ valve lap (deadzone), a asymmetric flow gain, f_c Coulomb
 friction, κ load stiffness (gravity or spring), λ chamber leakage, γ
-pressure-dependent stiffness (entrained air).
+pressure-dependent stiffness (entrained air), c flow saturation.
+
+The flow saturation is not in the thesis: it is a smooth form of a supply that
+delivers at most a given flow whatever the load pressure (a fixed-displacement
+pump at full flow with its relief valve closed, or a valve at its rated flow;
+Merritt, *Hydraulic Control Systems*, 1967, on flow-limited supplies). Where it
+acts, the flow no longer falls as the load pressure rises, so the valve's
+flow–pressure coefficient ∂q/∂p, which damps the hydraulic mode, goes to 0: the
+mode rings at large openings. In steady flow at a constant opening (κ = 0,
+p_s → ∞) the velocity is w = d/√(1 + c d²) (tested against that closed form).
 
 The linearised baseline is the transfer function (output per input, about
 rest at u = u_0, p = p_0, p_s → ∞)
@@ -65,7 +75,7 @@ from .base import AbstractSystem
 INITIAL_NEWTON_STEPS = 12
 
 EFFECT_FIELDS = ("input_delay", "valve_lap", "flow_asymmetry", "coulomb_friction",
-                 "load_stiffness", "chamber_leakage", "air_stiffness")
+                 "load_stiffness", "chamber_leakage", "air_stiffness", "flow_saturation")
 
 
 class ActuatorBenchmarkSystem(AbstractSystem):
@@ -93,6 +103,9 @@ class ActuatorBenchmarkSystem(AbstractSystem):
         chamber_leakage: λ [-], >= 0, leakage flow per unit pressure, relative to
             the velocity coupling (0 = off).
         air_stiffness: γ [-], stiffness ∝ exp(γ (p − p_0)/p_s) (entrained air; 0 = off).
+        flow_saturation: c [1/output unit²], >= 0: the flow reaching the chamber is
+            q/√(1 + c q²), at most 1/√c whatever the pressure (a supply that cannot
+            deliver more, a valve at its rated flow; 0 = off).
         sign_width: ε [input unit] of the smooth sign s(d) = tanh(d/(|G| ε)) in
             the orifice law and of the lap, > 0 (regularisation).
         velocity_width: w_ε [output unit] of the smoothed sign of the Coulomb
@@ -115,6 +128,7 @@ class ActuatorBenchmarkSystem(AbstractSystem):
     load_stiffness: ArrayLike = 0.0
     chamber_leakage: ArrayLike = 0.0
     air_stiffness: ArrayLike = 0.0
+    flow_saturation: ArrayLike = 0.0
     sign_width: ArrayLike = 1e-3
     velocity_width: ArrayLike = 1e-2
     minimum_root: ArrayLike = 1e-3
@@ -130,14 +144,16 @@ class ActuatorBenchmarkSystem(AbstractSystem):
         "output_offset": "output unit", "supply_pressure": "output unit",
         "input_delay": "sample", "valve_lap": "input unit", "flow_asymmetry": "1",
         "coulomb_friction": "output unit", "load_stiffness": "1/sample",
-        "chamber_leakage": "1", "air_stiffness": "1", "sign_width": "input unit",
+        "chamber_leakage": "1", "air_stiffness": "1",
+        "flow_saturation": "1/output unit**2", "sign_width": "input unit",
         "velocity_width": "output unit", "minimum_root": "1"}
 
     def __check_init__(self):
         name = type(self).__name__
         check_fields(self, positive=("natural_frequency", "damping_ratio", "supply_pressure",
                                      "sign_width", "velocity_width", "minimum_root"),
-                     nonnegative=("input_delay", "coulomb_friction", "chamber_leakage"))
+                     nonnegative=("input_delay", "coulomb_friction", "chamber_leakage",
+                                        "flow_saturation"))
         check(name, "natural_frequency", self.natural_frequency, "rad/sample",
               lambda a: a < np.pi, "< π (below the Nyquist rate of the samples)")
         check(name, "input_gain", self.input_gain, self.units["input_gain"],
@@ -173,11 +189,13 @@ class ActuatorBenchmarkSystem(AbstractSystem):
         return self.input_gain * (du - lap * jnp.tanh(du / (jnp.abs(lap) + self.sign_width)))
 
     def valve_flow(self, d, p):
-        """q(d, p) [output unit]: the orifice law with supply p_s (see module doc)."""
+        """q(d, p) [output unit]: the orifice law with supply p_s, saturated at
+        1/√c (see module doc)."""
         s = jnp.tanh(d / (self.sign_width * jnp.abs(self.input_gain)))
         root = jnp.sqrt(jnp.maximum(1.0 - s * (p - self.output_offset) / self.supply_pressure,
                                     self.minimum_root))
-        return (1.0 + self.flow_asymmetry * s) * d * root
+        q = (1.0 + self.flow_asymmetry * s) * d * root
+        return q / jnp.sqrt(1.0 + self.flow_saturation * q**2)
 
     # --- AbstractSystem ------------------------------------------------------------
     def initial_state(self):

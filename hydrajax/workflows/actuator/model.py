@@ -43,6 +43,8 @@ EFFECTS = {e.name: e for e in (
             "leakage from the chamber proportional to pressure"),
     _effect("air_stiffness", "gamma", -5.0, 5.0, 0.0, "1",
             "pressure-dependent oil stiffness (entrained air)"),
+    _effect("flow_saturation", "c", 0.0, 4.0, 0.01, "1/output unit**2",
+            "the flow into the chamber saturates at 1/√c (supply or valve flow limit)"),
 )}
 
 
