@@ -26,9 +26,9 @@ from ..io.schema import ConfigError
 from ..units import QuantityError, to_si
 from ..workflows.design import Limits, design_excitation
 from ..workflows.design.rig_design import MAX_STEPS
-from ..workflows.diagnosis.data import read_rig
 from ..workflows.diagnosis.effects import SYSTEM_EFFECTS
 from ..workflows.diagnosis.generator import hydraulic_frequency
+from .config.rig import read_rig_source
 from .figures.design import design_figure
 
 #: Columns of command.csv: those ``hydrajax diagnose`` reads for the time and the command.
@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     doc = __doc__.split("\n\n")
     p = subparsers.add_parser("design", help="design the excitation of a diagnosis test",
                               description=doc[1])
-    p.add_argument("--rig", type=Path, required=True, help="rig TOML (as for hydrajax diagnose)")
+    p.add_argument("--rig", type=Path, required=True, help="rig TOML or valve–cylinder circuit file (as for hydrajax diagnose)")
     p.add_argument("--effects", required=True, metavar="NAMES",
                    help=f"comma-separated candidate effects, some of {', '.join(SYSTEM_EFFECTS)}")
     p.add_argument("--duration", required=True, metavar="T",
@@ -124,7 +124,7 @@ def run_design(args) -> int:
         effects = parse_effects(args.effects)
         if not args.rig.exists():
             raise DataError(f"{args.rig}: no such file")
-        rig = read_rig(args.rig)
+        rig = read_rig_source(args.rig)[0].rig()
         duration = _quantity("--duration", args.duration, "s")
         rate = _quantity("--rate", args.rate, "Hz")
         f_min = None if args.f_min is None else _quantity("--f-min", args.f_min, "Hz")

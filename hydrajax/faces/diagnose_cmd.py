@@ -33,6 +33,7 @@ from ..workflows.diagnosis.model_files import (
 )
 from ..workflows.diagnosis.static import GAP_UNIT as BENCH_GAP_UNIT
 from ..workflows.diagnosis.time_series import GAP_UNIT as SERIES_GAP_UNIT
+from .config.rig import read_rig_source
 from .figures.diagnosis import BENCH_UNITS, bench_figures, time_series_figures
 
 #: Report entries written to ``diagnosis.json``, in this order.
@@ -50,7 +51,7 @@ def register(subparsers) -> None:
                               description=doc[1])
     p.add_argument("data", type=Path,
                    help="time-series record (t; xv or i; some of xp, P1, P2) or bench folder")
-    p.add_argument("--rig", type=Path, default=None, help="rig TOML (required for a CSV)")
+    p.add_argument("--rig", type=Path, default=None, help="rig TOML, or a circuit file of one valve and one cylinder (required for a CSV)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--effects", default=None, metavar="NAMES",
                    help="comma-separated candidate names (default: the whole library)")
@@ -111,7 +112,11 @@ def _run_series(args, names):
         raise ConfigError(f"--substeps {args.substeps}: expected an integer >= 1")
     if args.segment_length is not None and args.segment_length < 2:
         raise ConfigError(f"--segment-length {args.segment_length}: expected an integer >= 2")
-    rep = diagnose_record_file(args.data, args.rig, effects=names, substeps=args.substeps,
+    rig_file, replaced = read_rig_source(args.rig)
+    if replaced:
+        print(f"{args.rig}: the record sets the command and the initial state; not used: "
+              f"circuit.{', circuit.'.join(replaced)}")
+    rep = diagnose_record_file(args.data, rig_file, effects=names, substeps=args.substeps,
                                segment_length=args.segment_length,
                                drop_bad_rows=args.drop_bad_rows, robust=args.robust, log=print)
     out = Path(args.out)

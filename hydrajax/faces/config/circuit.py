@@ -68,10 +68,12 @@ def _quantities(table: dict, params: dict, key: str, out: _Lines, *, skip=()) ->
     return values
 
 
-def read_circuit(table, file: str | Path, prefix: str = "circuit.") -> tuple[Netlist, dict]:
+def read_circuit(table, file: str | Path, prefix: str = "circuit.", *,
+                 driven: bool = False) -> tuple[Netlist, dict]:
     """The netlist of a ``[circuit]`` table, and the table's ``excitation``/
     ``period`` entries (how a sweep's time grid is measured). ``file`` names
-    the file in messages; ``prefix`` is the table's key path in it."""
+    the file in messages; ``prefix`` is the table's key path in it. ``driven``:
+    a record drives the valves (a diagnosis), so a valve needs no command."""
     out = _Lines(str(file), prefix)
     if not isinstance(table, dict):
         raise ConfigError(f"{file}: {prefix.rstrip('.')}: expected a table")
@@ -114,7 +116,8 @@ def read_circuit(table, file: str | Path, prefix: str = "circuit.") -> tuple[Net
         if spec is not None:
             controllers[valve] = spec
     for name, spec in elements.items():
-        if spec.kind == "directional_valve" and spec.command is None and name not in controllers:
+        if (spec.kind == "directional_valve" and spec.command is None and name not in controllers
+                and not driven):
             out.add(f"elements.{name}.command", "required: a table with kind = one of "
                                                 f"{', '.join(sorted(SIGNALS))}, or a "
                                                 f"[circuit.controllers.{name}] table")

@@ -9,7 +9,13 @@ import numpy as np
 
 from ...io.logger_files import is_logger_file
 from ..fitting import FitParameter, FitSettings, ParameterSet
-from .data import COLUMN_UNITS, read_rig_file, read_time_series, with_clipping_masked
+from .data import (
+    COLUMN_UNITS,
+    RigFile,
+    read_rig_file,
+    read_time_series,
+    with_clipping_masked,
+)
 from .effects import system_effects
 from .generator import hydraulic_frequency
 from .localise import localise_time_series
@@ -226,8 +232,10 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
     :data:`~.workflow.HUBER_THRESHOLD` robust standard deviations; report ``robust``).
 
     Returns the report plus ``record`` (the :class:`~.records.TimeSeries` read) and
-    ``rig`` (the :class:`~.rig.Rig`)."""
-    rig_file = read_rig_file(rig_path)
+    ``rig`` (the :class:`~.rig.Rig`). ``rig_path`` may also be a rig file already read
+    (a :class:`~.data.RigFile`, e.g. a circuit read as a rig:
+    :func:`~.rig_circuit.rig_file_of_netlist`)."""
+    rig_file = rig_path if isinstance(rig_path, RigFile) else read_rig_file(rig_path)
     rig = rig_file.rig()
     data = with_clipping_masked(read_time_series(data_path, rig, channels=rig_file.channels,
                                                  drop_bad_rows=drop_bad_rows))
