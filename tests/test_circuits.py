@@ -415,6 +415,34 @@ def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
                                atol=1e-6 * float(np.max(np.abs(a.states[:, 4]))))
 
 
+def test_chapter5_marginal_bulk_modulus_of_the_loop_as_a_circuit():
+    """Section 5.5's marginal β of the singular-perturbation loop, by bisection on the
+    simulated stability verdict to 1e-6: the circuit form within 1e-4 relative of the
+    hand-written loop (the circuits issue's target), and both within 0.1 % of the
+    Routh–Hurwitz boundary of the cancelled loop (docs/controller.md: the verdict's
+    bias is 0.05 %)."""
+    from hydrajax.systems.circuit_plants import as_circuit
+    from hydrajax.systems.linear import routh_hurwitz_boundary
+    from hydrajax.workflows.bulk_modulus_robustness import loop, tracking
+    from hydrajax.workflows.bulk_modulus_robustness.study import GRIDS, SETTINGS
+
+    ref, period = loop.reference("sine")
+    hand = loop.system(ref, controller=loop.controller_for("singular_perturbation", ref))
+    n, spp, window = GRIDS["sine"]
+    NOMINAL_BULK_MODULUS, SPOOL_STROKE = loop.NOMINAL_BULK_MODULUS, loop.SPOOL_STROKE
+    bracket = (0.085 * NOMINAL_BULK_MODULUS, 0.1 * NOMINAL_BULK_MODULUS)
+    ratio = {}
+    for name, system in (("hand", hand), ("circuit", as_circuit(hand))):
+        run = tracking.make_runner(system, ref, period, n, spp, SETTINGS, SPOOL_STROKE,
+                                   window_periods=window)
+        beta, _, _ = tracking.bisect_marginal(run, *bracket, rtol=1e-6)
+        ratio[name] = beta / NOMINAL_BULK_MODULUS
+    assert ratio["circuit"] == pytest.approx(ratio["hand"], rel=1e-4)
+    _, beta_star = routh_hurwitz_boundary(loop.MASS, loop.DAMPING, loop.STIFFNESS,
+                                          *loop.gains(), loop.FORCE_GAIN)
+    assert ratio["circuit"] == pytest.approx(float(beta_star) / NOMINAL_BULK_MODULUS, rel=1e-3)
+
+
 def test_stribeck_friction_sets_the_steady_sliding_speed():
     """A load pushed by a constant force, both chambers vented through orifices
     K: steady sliding at v < 0 balances F against the chamber pressures

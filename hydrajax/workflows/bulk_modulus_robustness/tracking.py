@@ -51,9 +51,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..._checks import ParameterError
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ...kernel.status import Status
+from ...systems.circuit import Circuit
 from ..sweep.metrics.saturation import fraction_at_limit
 
 
@@ -173,8 +175,8 @@ def tracking_metrics(system, reference, period, n_periods: int, samples_per_peri
     ts = time_grid(period, n_periods, samples_per_period)
     res = simulate(system, ts, settings, adjoint=adjoint)
     xd = jax.vmap(reference)(ts)
-    e = res.states[:, 0] - xd
-    xv = res.outputs["x_v"]
+    xp, xv = position_and_spool(system, res)
+    e = xp - xd
     win = window_slice(n_periods, samples_per_period, window_periods)
     ok = res.status == Status.SUCCESS
     m = window_metrics(e[win], xd[win], xv[win], window_periods, period, spool_stroke,
@@ -193,9 +195,26 @@ def tracking_metrics(system, reference, period, n_periods: int, samples_per_peri
     }
 
 
+def position_and_spool(system, res):
+    """(x_p, x_v) at the save times of a closed loop's solve ``res`` [m]: the plant's
+    first state and its ``x_v`` output, or, for a :class:`~hydrajax.systems.circuit.Circuit`
+    with one controller, the state its controller senses first (the position) and
+    its valve's ``x_v``."""
+    if isinstance(system, Circuit):
+        if len(system.controllers) != 1:
+            raise ParameterError(f"position_and_spool: a tracking loop has one controller; "
+                                 f"this circuit has {sorted(system.controllers)}")
+        ((valve, ctrl),) = system.controllers.items()
+        return res.states[:, system.state_index(ctrl.sensors[0])], res.outputs[f"{valve}.x_v"]
+    return res.states[:, 0], res.outputs["x_v"]
+
+
 def with_bulk_modulus(system, bulk_modulus):
     """``system`` with its plant cylinder's β replaced (works through wrappers
-    that hold the plant as ``.plant``)."""
+    that hold the plant as ``.plant``); for a circuit, every node's β."""
+    if isinstance(system, Circuit):
+        return eqx.tree_at(lambda c: [n.fluid.bulk_modulus for n in c.nodes.values()], system,
+                           [bulk_modulus] * len(system.nodes))
     if hasattr(system, "cylinder"):
         return eqx.tree_at(lambda s: s.cylinder.bulk_modulus, system, bulk_modulus)
     return eqx.tree_at(lambda s: s.plant.cylinder.bulk_modulus, system, bulk_modulus)
