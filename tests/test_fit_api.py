@@ -106,6 +106,15 @@ def test_non_convergence_is_reported():
     assert "maximum number of steps" in r.message
 
 
+@pytest.mark.parametrize("scale,lower", [("log", 1e-3), ("linear", 0.0)])
+def test_a_parameter_pushed_against_its_bound_is_reported_at_it(scale, lower):
+    # the data want a = 2; its upper bound is 1.5: the estimate creeps towards 1.5
+    params = [FitParameter("a", "a", lower, 1.5, scale)] + PARAMS[1:]
+    r = fit(START, params, [Channel("y", predict_decay, T, OBS, SIGMA)], SETTINGS)
+    assert float(r.estimates[0]) == pytest.approx(1.5, rel=1e-4)
+    assert np.asarray(r.at_bound).tolist() == [True, False, False]
+
+
 def test_bounds_and_paths_are_checked():
     with pytest.raises(hj.ParameterError, match=r"name='b'.*initial value 5000.*\(0.001, 1000\)"):
         fit(Decay(jnp.asarray(1.0), jnp.asarray(5e3), jnp.asarray(0.0), jnp.asarray(1.0)),

@@ -277,8 +277,15 @@ class ParameterSet:
                           else jnp.full_like(theta[..., j], p.typical_value)
                           for j, p in enumerate(self.parameters)], axis=-1)
 
-    def near_bound(self, theta, fraction=1e-6):
-        """True where θ lies within ``fraction`` of the bounded range of s from a bound."""
+    def near_bound(self, theta, fraction=1e-4):
+        """True where θ lies within ``fraction`` of the bounded range of s from a bound.
+
+        A bounded parameter approaches a bound it is pushed against only
+        asymptotically (s = c + h tanh((u − c)/h): within a fraction d of the range
+        the fit's sensitivity to u has fallen to about 4d), so the fit stops short of
+        it. 1e-4 (sensitivity below 4e-4) catches those: a log-scaled parameter pushed
+        against its bound ends 2e-6 of the range away after 200 steps
+        (``tests/test_fit_api.py``)."""
         out = []
         for j, p in enumerate(self.parameters):
             lo, hi = p._s_bounds()
