@@ -153,6 +153,9 @@ BAD = [
      "circuit.fluid.air_content: expected 0 in the baseline"),
     ('kind = "cylinder"\nA = "A"\nB = "B"', 'kind = "cylinder"\nA = "B"\nB = "A"',
      "circuit.elements.cylinder.A: expected node 'A', the valve's A port"),
+    ('A = "A"\nB = "B"\nflow_coefficient', 'A = "tank"\nB = "B"\nflow_coefficient',
+     "circuit.elements.valve.A: expected a node (a chamber of the cylinder); got source "
+     "'tank'"),
     ('T = "tank"', 'T = "B"',
      "circuit.elements.valve.T: expected a source (an ideal pressure)"),
     ('mass = "20 kg"', 'mass = "20 kg"\nforce = "-196 N"',

@@ -116,7 +116,10 @@ def rig_file_of_netlist(netlist: Netlist, diagnosis: dict | None, file) -> tuple
                                             f"diagnosis rig has no supply circuit "
                                             f"(got node {vs.ports[role]!r})")
     for role in ("A", "B"):
-        if cs.ports[role] != vs.ports[role]:
+        if vs.ports[role] not in netlist.nodes:
+            bad(f"elements.{valve}.{role}", f"expected a node (a chamber of the cylinder); "
+                                            f"got source {vs.ports[role]!r}")
+        elif cs.ports[role] != vs.ports[role]:
             bad(f"elements.{cyl}.{role}", f"expected node {vs.ports[role]!r}, the valve's "
                                           f"{role} port: in the diagnosis rig the valve feeds "
                                           f"the chambers directly (got {cs.ports[role]!r})")
