@@ -14,6 +14,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hidden_effects import RIG_TOML as NOMINAL_RIG_TOML
 
 from hydrajax.components.inputs.sine import Sine
 from hydrajax.faces.cli import main
@@ -26,28 +27,10 @@ from hydrajax.workflows.diagnosis import (
     write_time_series,
 )
 
-RIG_TOML = """\
-[supply]
-PS = 1e7
-PR = 0.0
-[valve]
-alpha = 2e-5
-L = 1e-3
-rated_current = "10 mA"
-[cylinder]
-A1 = 5e-4
-A2 = 5e-4
-V10 = 7e-5
-V20 = 7e-5
-stroke = 0.2
-beta = 1e9
-[load]
-m = 20.0
-b = 2000.0
-k = 0.0
-[options]
-leakage_gain = 0.5
-"""
+#: The README's diagnosis rig (tests/hidden_effects.py) with a rated current and a
+#: leakage-gain start, so that the [diagnosis] table is read too.
+RIG_TOML = (NOMINAL_RIG_TOML.replace("L = 1e-3", 'L = 1e-3\nrated_current = "10 mA"')
+            + "[options]\nleakage_gain = 0.5\n")
 
 CIRCUIT_TOML = """\
 [circuit]
@@ -114,7 +97,8 @@ def test_the_circuit_read_as_a_rig_is_the_rig_file(files):
     assert replaced == ["elements.valve.command", "nodes.A.initial_pressure",
                         "nodes.B.initial_pressure"]
     # a rig file reads as before
-    assert read_rig_source(rig_path) == (read_rig_source(rig_path)[0], [])
+    plain, replaced = read_rig_source(rig_path)
+    assert plain.rig() == read_rig(rig_path) and replaced == []
 
 
 def test_the_diagnosis_plant_of_the_circuit_has_the_circuits_right_hand_side(files):

@@ -8,26 +8,23 @@ are exactly that — one ``directional_valve`` between two ideal sources (P, T)
 and the two chambers of one ``cylinder`` — is such a rig, and
 :func:`rig_file_of_netlist` reads it as one:
 
-==========================================  =====================================
-circuit (netlist path)                      rig
-==========================================  =====================================
-``sources.<valve P>``, ``sources.<valve T>``  P_S, P_R
-``elements.<valve>.flow_coefficient``         α
-``elements.<valve>.spool_stroke``             L
-``elements.<cyl>.area_A``, ``area_B``         A_1, A_2 (chamber 1 is port A: fed for x_v > 0)
-``elements.<cyl>.volume_A`` + ``nodes.<A>.volume``  V_10 (and V_20 for B): the node is the chamber
-``elements.<cyl>.stroke``                     S
-``fluid.bulk_modulus``                        β
-``elements.<cyl>.mass``, ``stiffness``        m, k
-``elements.<cyl>.damping`` + ``viscous_friction``  b (both are forces −b ẋ_p)
-``elements.<cyl>.friction_velocity`` (> 0)    v_s of the Coulomb candidate
-==========================================  =====================================
+* P_S, P_R: the sources on the valve's P and T ports (``sources.<name>``);
+* α, L: the valve's ``flow_coefficient`` and ``spool_stroke``;
+* A_1, A_2: the cylinder's ``area_A``, ``area_B`` (chamber 1 is port A, fed for
+  x_v > 0);
+* V_10 = the cylinder's ``volume_A`` + ``nodes.<A>.volume`` (and V_20 for B): the
+  node is the chamber;
+* S: the cylinder's ``stroke``; β: ``fluid.bulk_modulus``;
+* m, k: the cylinder's ``mass`` and ``stiffness``; b = its ``damping`` +
+  ``viscous_friction`` (both are forces −b ẋ_p);
+* v_s of the Coulomb candidate: the cylinder's ``friction_velocity`` when > 0.
 
 Everything the diagnosis would find is refused when the circuit already has it
 (laps, a laminar transition, cross-port leakage, Coulomb or Stribeck friction,
 entrained air): the baseline is the circuit without those effects, and the
 search adds them. So are what the rig cannot represent (any other element, a
-controller, a node fluid of its own, an external force, crossed ports). Each
+controller, a node fluid of its own, an external force, a P/T port on a node,
+an A/B port on a source, crossed ports). Each
 refusal names the file, the key path and what the diagnosis expects. The
 record gives the command and the initial state: a command or an initial value
 in the circuit is not used (:func:`rig_file_of_netlist` returns what it set
@@ -141,9 +138,8 @@ def rig_file_of_netlist(netlist: Netlist, diagnosis: dict | None, file) -> tuple
     if lines:
         raise ConfigError("\n".join(lines))
 
-    def volume(role):
-        node = netlist.nodes.get(cs.ports[role], {})
-        return cs.values[f"volume_{role}"] + node.get("volume", 0.0)
+    def volume(role):  # the port is a node (checked above)
+        return cs.values[f"volume_{role}"] + netlist.nodes[cs.ports[role]]["volume"]
 
     options = table.options.model_dump() | ({"friction_velocity": velocity} if velocity > 0
                                             else {})
@@ -165,6 +161,5 @@ def rig_file_of_netlist(netlist: Netlist, diagnosis: dict | None, file) -> tuple
     if vs.command is not None:
         replaced.append(f"elements.{valve}.command")
     replaced += [f"elements.{cyl}.{k}" for k in SET_BY_THE_RECORD if cs.values.get(k, 0.0) != 0.0]
-    replaced += [f"nodes.{n}.initial_pressure" for n in (vs.ports["A"], vs.ports["B"])
-                 if n in netlist.nodes]
+    replaced += [f"nodes.{vs.ports[role]}.initial_pressure" for role in ("A", "B")]
     return rig_file, replaced
