@@ -36,7 +36,7 @@ RIG = dict(PS=1e7, PR=0.0, alpha=2e-5, L=1e-3, A1=5e-4, A2=5e-4, V10=7e-5, V20=7
            stroke=0.2, beta=1e9, m=20.0, b=2000.0, k=0.0)
 FRICTION_VELOCITY = 2e-3  # [m/s]
 AIR_FLOOR = 1e5  # [Pa]
-NOISE = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
+NOISE = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4, "Q": 1e-6, "F": 10.0}
 #: Hidden effects at the library's nominal strengths (SI): name -> parameters.
 NOMINAL = {
     "valve_leakage": {"x0": 2e-5, "k": 0.3},
@@ -93,13 +93,17 @@ def _rhs(rig, fx, hidden, spool_command):
             a = a + x0 * x0 / (x0 + kl * max(-z, 0.0))
         return a
 
+    def flows(spool, p1, p2):
+        ps, pr = r["PS"], r["PR"]
+        q1 = r["alpha"] * (_root(ps - p1) * land(spool) - _root(p1 - pr) * land(-spool))
+        q2 = r["alpha"] * (_root(ps - p2) * land(-spool) - _root(p2 - pr) * land(spool))
+        return q1, q2
+
     def f(t, y):
         x, v, p1, p2, xs = y
         u = spool_command(t)
         spool = xs if tau > 0 else u
-        ps, pr = r["PS"], r["PR"]
-        q1 = r["alpha"] * (_root(ps - p1) * land(spool) - _root(p1 - pr) * land(-spool))
-        q2 = r["alpha"] * (_root(ps - p2) * land(-spool) - _root(p2 - pr) * land(spool))
+        q1, q2 = flows(spool, p1, p2)
         leak = rip * (p1 - p2)
         v1, v2 = r["V10"] + r["A1"] * x, r["V20"] - r["A2"] * x
         c1 = 1 / r["beta"] + air / max(p1, AIR_FLOOR)
@@ -108,6 +112,15 @@ def _rhs(rig, fx, hidden, spool_command):
                  - r["k"] * x)
         return [v, force / r["m"], (q1 - r["A1"] * v - leak) / (v1 * c1),
                 (q2 + r["A2"] * v + leak) / (v2 * c2), (u - xs) / tau if tau > 0 else 0.0]
+
+    def flow_and_force(u, y):
+        """The line-A flow q_1 into chamber 1 [m³/s] and the rod force A_1 P_1 − A_2 P_2
+        − μ tanh(v/v_s) [N] (a load cell between rod and load) at command u, state y."""
+        x, v, p1, p2, xs = y
+        q1, _ = flows(xs if tau > 0 else u, p1, p2)
+        return q1, r["A1"] * p1 - r["A2"] * p2 - mu * np.tanh(v / fx)
+
+    f.flow_and_force = flow_and_force
     return f
 
 
@@ -116,6 +129,22 @@ def simulate(kind, hidden=None, *, duration, rate, phase_seed=0, rig=RIG, betwee
 
     ``between(t, u) -> callable``: the command between the samples (default: linear
     between neighbours; the integration restarts at every sample either way)."""
+    t, u, out = simulate_states(kind, hidden, duration=duration, rate=rate,
+                                phase_seed=phase_seed, rig=rig, between=between)
+    return t, u, out[:, 0], out[:, 2], out[:, 3]
+
+
+def flow_and_force(u, states, hidden=None, rig=RIG):
+    """Noise-free line-A flow Q [m³/s] and rod force F [N] at the samples of
+    :func:`simulate_states` (the command's samples ``u``, the states (n, 5))."""
+    of = _rhs(rig, FRICTION_VELOCITY, hidden or {}, None).flow_and_force
+    q, f = zip(*(of(ui, yi) for ui, yi in zip(u, states)))
+    return np.asarray(q), np.asarray(f)
+
+
+def simulate_states(kind, hidden=None, *, duration, rate, phase_seed=0, rig=RIG, between=None):
+    """``(t, x_cmd, states)``: :func:`simulate` with every state (n, 5): x_p, ẋ_p, P_1,
+    P_2, x_s."""
     hidden = hidden or {}
     t = np.arange(int(round(duration * rate))) / rate
     u = command(kind, t, np.random.default_rng(1000 + phase_seed), rig)
@@ -136,19 +165,27 @@ def simulate(kind, hidden=None, *, duration, rate, phase_seed=0, rig=RIG, betwee
             raise RuntimeError(f"independent rig: {sol.message} at t = {t[i]}")
         y = sol.y[:, -1]
         out[i + 1] = y
-    return t, u, out[:, 0], out[:, 2], out[:, 3]
+    return t, u, out
 
 
-def records(kind, hidden=None, seeds=(0,), *, duration, rate, phase_seed=0):
-    """One noisy record ``{"t", "xv", "xp", "P1", "P2"}`` per noise seed (one simulation)."""
-    t, u, xp, p1, p2 = simulate(kind, hidden, duration=duration, rate=rate,
-                                phase_seed=phase_seed)
+def records(kind, hidden=None, seeds=(0,), *, duration, rate, phase_seed=0,
+            flow_and_force_too=False):
+    """One noisy record ``{"t", "xv", "xp", "P1", "P2"}`` per noise seed (one simulation);
+    with ``flow_and_force_too`` also ``"Q"`` and ``"F"`` (:func:`flow_and_force`, noise
+    drawn after the others', so the other columns are those of the record without)."""
+    t, u, y = simulate_states(kind, hidden, duration=duration, rate=rate,
+                              phase_seed=phase_seed)
+    q, f = flow_and_force(u, y, hidden) if flow_and_force_too else (None, None)
     out = []
     for s in seeds:
         rng = np.random.default_rng(s)
-        out.append({"t": t, "xv": u, "xp": xp + rng.normal(0, NOISE["x_p"], t.size),
-                    "P1": p1 + rng.normal(0, NOISE["P_1"], t.size),
-                    "P2": p2 + rng.normal(0, NOISE["P_2"], t.size)})
+        rec = {"t": t, "xv": u, "xp": y[:, 0] + rng.normal(0, NOISE["x_p"], t.size),
+               "P1": y[:, 2] + rng.normal(0, NOISE["P_1"], t.size),
+               "P2": y[:, 3] + rng.normal(0, NOISE["P_2"], t.size)}
+        if flow_and_force_too:
+            rec["Q"] = q + rng.normal(0, NOISE["Q"], t.size)
+            rec["F"] = f + rng.normal(0, NOISE["F"], t.size)
+        out.append(rec)
     return out
 
 

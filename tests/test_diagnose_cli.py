@@ -42,8 +42,10 @@ def _write(p, s):
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    # any non-empty subset of xp, P1, P2 makes a record (tests/test_diagnose_channels.py)
-    (dict(header="t,xv,x_p,P_1,P_2"), r"has none of the measured channels \['xp', 'P1', 'P2'\]"),
+    # any non-empty subset of xp, P1, P2, Q, F makes a record (tests/test_diagnose_channels.py,
+    # tests/test_diagnose_flow_force.py)
+    (dict(header="t,xv,x_p,P_1,P_2"),
+     r"has none of the measured channels \['xp', 'P1', 'P2', 'Q', 'F'\]"),
     (dict(header="t,xv,i,P1,P2"), r"has both of the command columns \['xv', 'i'\]"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 0.01, np.arange(61, 100) * 1e-3]), "non-monotone"),
     (dict(t=np.r_[np.arange(60) * 1e-3, 59 * 1e-3, np.arange(61, 100) * 1e-3]), "duplicated"),

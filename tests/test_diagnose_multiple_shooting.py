@@ -4,6 +4,8 @@ fit and diagnosis it gives against single shooting on the short multi-sine recor
 The record (0.8 s at 250 Hz, 200 rows) is fitted by single shooting by default;
 50-sample segments cut it into four."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -67,9 +69,16 @@ def test_segments_started_on_the_trajectory_reproduce_single_shooting(record):
     assert not held[n:].any()  # the continuity rows are training rows
 
 
-def test_jacobian_of_the_segmented_prediction_matches_finite_differences(record):
+@pytest.mark.parametrize("flow_and_force", [False, True], ids=["states", "with_Q_F"])
+def test_jacobian_of_the_segmented_prediction_matches_finite_differences(record,
+                                                                        flow_and_force):
+    # with_Q_F: the record also measures Q and F, columns read from the plant's
+    # outputs at the segments' states (the values observed do not matter here)
+    if flow_and_force:
+        record = dataclasses.replace(record, Q=0 * record.xp, F=0 * record.xp)
     plant = start_plant(RIG, record, SEGMENT)
     channel, _ = time_series_channel(record, SUBSTEPS, segment_length=SEGMENT)
+    assert np.shape(channel.observed)[1] == (5 if flow_and_force else 3)
     pset = ParameterSet.resolve(plant, full_parameters(baseline_parameters(RIG, plant),
                                                        system_effects(RIG)))
     s0 = pset.s_from_theta(jnp.asarray(pset.read(plant)))
@@ -82,11 +91,19 @@ def test_jacobian_of_the_segmented_prediction_matches_finite_differences(record)
     names = ["valve.alpha", "initial.P_1", "segment_1.x_p", "segment_2.v_p", "segment_3.P_2",
              "coulomb_friction.mu"]
     h = 1e-5
+    # every residual, and the Q and F columns on their own (rows of 5 when measured)
+    parts = [np.ones(jac.shape[0], bool)]
+    if flow_and_force:
+        parts.append(np.arange(jac.shape[0]) % 5 >= 3)
     for name in names:
         j = pset.names.index(name)
         e = jnp.zeros_like(s0).at[j].set(h)
         fd = (np.asarray(f(s0 + e)) - np.asarray(f(s0 - e))) / (2 * h)
-        assert np.max(np.abs(jac[:, j] - fd)) < 1e-4 * np.max(np.abs(fd)) + 1e-6, name
+        if name == "valve.alpha":  # the flow moves with α directly
+            assert all(np.max(np.abs(fd[part])) > 1e-2 for part in parts)
+        for part in parts:
+            assert (np.max(np.abs(jac[part, j] - fd[part]))
+                    < 1e-4 * np.max(np.abs(fd[part])) + 1e-6), name
 
 
 @pytest.mark.expensive

@@ -114,7 +114,8 @@ class EffectPlant(AbstractSystem):
 
     state_names: ClassVar[tuple[str, ...]] = ("x_p", "v_p", "P_1", "P_2", "x_s")
     state_units: ClassVar[tuple[str, ...]] = ("m", "m/s", "Pa", "Pa", "m")
-    output_units: ClassVar[dict] = {"x_v": "m", "P_L": "Pa", "Q_L": "m^3/s"}
+    output_units: ClassVar[dict] = {"x_v": "m", "P_L": "Pa", "Q_L": "m^3/s", "Q_1": "m^3/s",
+                                    "F": "N"}
     units: ClassVar[dict] = {"flow_coefficient": "m^2/(s Pa^0.5)", "spool_stroke": "m",
                              "lap": "m", "null_opening": "m", "leakage_gain": "1",
                              "air_content": "1", "air_pressure_floor": "Pa",
@@ -209,10 +210,17 @@ class EffectPlant(AbstractSystem):
                           jnp.asarray(self.spool_stroke, float)])
 
     def outputs(self, t, y):
+        """Spool position x_v, load pressure P_L = P_1 − P_2, load flow Q_L = (Q_1 − Q_2)/2,
+        the flow Q_1 [m³/s] from the valve's A port into chamber 1 (what a flow
+        meter in that line reads; the cylinder's cross-port leakage is inside the
+        cylinder, behind it) and the rod force F = F_hyd − F_f [N], eq. (2.9)
+        (what a load cell between rod and load reads, the piston's mass counted
+        in the load's)."""
         p = y[2:4]
         xv = self.effective_spool(t, y)
         q = self.chamber_inflows(xv, p)
-        return {"x_v": xv, "P_L": p[0] - p[1], "Q_L": (q[0] - q[1]) / 2}
+        return {"x_v": xv, "P_L": p[0] - p[1], "Q_L": (q[0] - q[1]) / 2, "Q_1": q[0],
+                "F": self.cylinder.net_force(p, y[1])}
 
     def out_of_stroke(self, y):
         return jnp.abs(y[0]) > self.cylinder.stroke / 2

@@ -28,17 +28,27 @@ from .rig import (
     RIG_PARAMETERS,
     Rig,
 )
-from .records import COMMAND_COLUMNS, COMMAND_UNITS, MEASURED_COLUMNS, TimeSeries
+from .records import (
+    COMMAND_COLUMNS,
+    COMMAND_UNITS,
+    DEFAULT_SIGMA,
+    MEASURED_COLUMNS,
+    OUTPUT_CHANNELS,
+    TimeSeries,
+)
 
 #: A record's columns: time, the command (exactly one of them) and the measured
 #: channels (at least one of them).
 TIME_COLUMN = "t"
 COLUMNS = (TIME_COLUMN,) + COMMAND_COLUMNS + MEASURED_COLUMNS
 #: The SI unit of each column.
-COLUMN_UNITS = {"t": "s", **COMMAND_UNITS, "xp": "m", "P1": "Pa", "P2": "Pa"}
+COLUMN_UNITS = {"t": "s", **COMMAND_UNITS, "xp": "m", "P1": "Pa", "P2": "Pa", "Q": "m^3/s",
+                "F": "N"}
 #: What each column is, for messages.
 COLUMN_MEANINGS = {"t": "t [s]", "xv": "xv [m] (spool position)", "i": "i [A] (valve current)",
-                   "xp": "xp [m]", "P1": "P1 [Pa]", "P2": "P2 [Pa]"}
+                   "xp": "xp [m]", "P1": "P1 [Pa]", "P2": "P2 [Pa]",
+                   "Q": "Q [m^3/s] (flow from the valve's A port into chamber 1)",
+                   "F": "F [N] (rod force)"}
 #: A run of at least this many equal samples at a channel's extreme is a clipped
 #: transducer (noise never repeats a value that often, least of all at its extreme).
 CLIP_RUN = 3
@@ -57,11 +67,15 @@ PRESSURE_FLOOR = -101325.0
 #: A chamber pressure above this multiple of P_S is refused (intensification by a
 #: load can exceed P_S, but not by this much in a valve-controlled cylinder).
 PRESSURE_CEILING_FACTOR = 2.0
+#: A measured flow beyond this multiple of the valve's largest, α L √(P_S − P_R)
+#: (fully open at the whole supply drop), or a rod force beyond this multiple of
+#: P_S times the larger piston area, is refused.
+FLOW_FORCE_CEILING_FACTOR = 2.0
 
 
 def read_time_series(path, rig: Rig | None = None, *, channels=None,
                      drop_bad_rows: bool = False) -> TimeSeries:
-    """Read ``t``, the command ``xv`` [m] or ``i`` [A] and some of ``xp, P1, P2`` (SI;
+    """Read ``t``, the command ``xv`` [m] or ``i`` [A] and some of ``xp, P1, P2, Q, F`` (SI;
     :func:`record_columns`) from a CSV with a header row (extra columns are
     ignored), or from a ``.mat``, HDF5 or TDMS file through the rig file's
     ``channels`` table (:class:`ChannelsTable`; the time base from the file, see
@@ -71,7 +85,8 @@ def read_time_series(path, rig: Rig | None = None, *, channels=None,
     increasing (non-monotone or duplicated), fewer than ``MIN_SAMPLES`` rows. Given the
     ``rig``, also values no rig can produce — a position beyond its stroke
     (|xp| > S/2 + :data:`STROKE_MARGIN` S), a pressure below vacuum
-    (:data:`PRESSURE_FLOOR`) or above :data:`PRESSURE_CEILING_FACTOR` P_S — naming the
+    (:data:`PRESSURE_FLOOR`) or above :data:`PRESSURE_CEILING_FACTOR` P_S, a flow or
+    a rod force beyond :data:`FLOW_FORCE_CEILING_FACTOR` times the rig's largest — naming the
     first such row and how many there are, and pressures that look like bar (all
     |P| < 1000 while P_S > 1e5 Pa).
 
@@ -99,7 +114,8 @@ def read_time_series(path, rig: Rig | None = None, *, channels=None,
     if rig is not None:
         _check_physical_range(path, cols, where, rig)
     return TimeSeries(cols["t"], cols.get("xv"), cols.get("xp"), cols.get("P1"), cols.get("P2"),
-                      source=str(path), dropped_lines=tuple(dropped), i=cols.get("i"))
+                      source=str(path), dropped_lines=tuple(dropped), i=cols.get("i"),
+                      Q=cols.get("Q"), F=cols.get("F"))
 
 
 def record_columns(present, where: str) -> list[str]:
@@ -189,7 +205,7 @@ def _read_logger_file(path, channels, drop_bad_rows):
     if channels is None:
         raise DataError(f"{path}: a {FORMATS[path.suffix.lower()]} record needs a [channels] "
                         "table in the rig file naming the logged channel of the command (xv or "
-                        "i) and of the measured channels (some of xp, P1, P2), and "
+                        "i) and of the measured channels (some of xp, P1, P2, Q, F), and "
                         "optionally t")
     wanted = channels.wanted()
     values, time = read_logged(path, wanted)
@@ -247,6 +263,12 @@ def _check_physical_range(path, cols, where, rig: Rig) -> None:
     for c in ("P1", "P2"):
         ranges[c] = (PRESSURE_FLOOR, ceiling, f"{PRESSURE_FLOOR:.6g} Pa (vacuum) <= {c} <= "
                                               f"{PRESSURE_CEILING_FACTOR:g} P_S = {ceiling:.4g} Pa", "Pa")
+    flow = FLOW_FORCE_CEILING_FACTOR * rig.alpha * rig.L * np.sqrt(rig.PS - rig.PR)
+    force = FLOW_FORCE_CEILING_FACTOR * rig.PS * max(rig.A1, rig.A2)
+    ranges["Q"] = (-flow, flow, f"|Q| <= {FLOW_FORCE_CEILING_FACTOR:g} alpha L sqrt(P_S - P_R) = "
+                                f"{flow:.4g} m^3/s (the valve fully open)", "m^3/s")
+    ranges["F"] = (-force, force, f"|F| <= {FLOW_FORCE_CEILING_FACTOR:g} P_S max(A1, A2) = "
+                                  f"{force:.4g} N", "N")
     for c, (low, high, expected, unit) in ranges.items():
         if c not in cols:
             continue
@@ -353,6 +375,8 @@ class ChannelsTable(Strict):
     xp: LoggedChannelEntry | None = None
     P1: LoggedChannelEntry | None = None
     P2: LoggedChannelEntry | None = None
+    Q: LoggedChannelEntry | None = None
+    F: LoggedChannelEntry | None = None
 
     @model_validator(mode="after")
     def _a_record(self):
@@ -363,7 +387,7 @@ class ChannelsTable(Strict):
             raise ValueError(str(e)) from None
         return self
 
-    @field_validator("t", "xv", "i", "xp", "P1", "P2")
+    @field_validator("t", "xv", "i", "xp", "P1", "P2", "Q", "F")
     @classmethod
     def _unit_of_the_right_dimension(cls, entry, info: ValidationInfo):
         c = info.field_name
@@ -371,7 +395,7 @@ class ChannelsTable(Strict):
             try:
                 factor(entry.unit, COLUMN_UNITS[c])
             except Exception:
-                kind = {"t": "time", "i": "current"}.get(
+                kind = {"t": "time", "i": "current", "Q": "volume flow", "F": "force"}.get(
                     c, "length" if c.startswith("x") else "pressure")
                 raise ValueError(f"unit = {entry.unit!r}: expected a unit of {kind} "
                                  f"(convertible to {COLUMN_UNITS[c]})") from None
@@ -383,10 +407,27 @@ class ChannelsTable(Strict):
                 for c in COLUMNS if (e := getattr(self, c)) is not None}
 
 
+class NoiseTable(Strict):
+    """``[noise]``: the standard deviation of each measured channel's noise (the weights
+    of every fit and the noise floor of the held-out gap)."""
+
+    xp: Quantity("m", gt=0) = DEFAULT_SIGMA["x_p"]
+    P1: Quantity("Pa", gt=0) = DEFAULT_SIGMA["P_1"]
+    P2: Quantity("Pa", gt=0) = DEFAULT_SIGMA["P_2"]
+    Q: Quantity("m^3/s", gt=0) = DEFAULT_SIGMA["Q"]
+    F: Quantity("N", gt=0) = DEFAULT_SIGMA["F"]
+
+    def sigma(self) -> dict:
+        """``{channel: σ}`` (channel names of :attr:`~.records.TimeSeries.channels`)."""
+        names = {"xp": "x_p", "P1": "P_1", "P2": "P_2"} | {c: v[0]
+                                                          for c, v in OUTPUT_CHANNELS.items()}
+        return {names[c]: float(v) for c, v in self.model_dump().items()}
+
+
 class RigFile(Strict):
-    """A rig file: tables supply, valve, cylinder, load; optional fit, options and
-    channels (for records other than CSV). Quantities are SI numbers or strings with
-    units (``PS = "100 bar"``)."""
+    """A rig file: tables supply, valve, cylinder, load; optional fit, options,
+    noise and channels (for records other than CSV). Quantities are SI numbers or
+    strings with units (``PS = "100 bar"``)."""
 
     supply: SupplyTable
     valve: ValveTable
@@ -394,6 +435,7 @@ class RigFile(Strict):
     load: LoadTable
     fit: FitTable = FitTable()
     options: OptionsTable = OptionsTable()
+    noise: NoiseTable = NoiseTable()
     channels: ChannelsTable | None = None
 
     def rig(self) -> Rig:

@@ -44,6 +44,7 @@ from .records import (
     CHANNEL_UNITS,
     CHANNELS,
     COMMAND_COLUMNS,
+    OUTPUT_CHANNELS,
     REFERENCE_SETTINGS,
     STATE_COLUMNS,
     TimeSeries,
@@ -220,7 +221,7 @@ def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
     """Simulate a rig model on the record ``input_path`` (``t``, the command ``xv`` or
     ``i``, and the measured channels, :func:`~.data.read_time_series`)
     (adaptive solve at :data:`~.records.REFERENCE_SETTINGS`): x_p, P_1, P_2 at its
-    times. ``options.initial_state`` as for :func:`read_rig_model`; the status line
+    times, and ``Q``, ``F`` where the record measures them. ``options.initial_state`` as for :func:`read_rig_model`; the status line
     names the solver status."""
     f = load(RigModelFile, model_path)
     data = read_time_series(input_path, f.rig.rig())
@@ -229,6 +230,9 @@ def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
     res = simulate(plant, jnp.asarray(data.t - data.t[0]), REFERENCE_SETTINGS)
     y = np.asarray(res.states)
     predicted = {c: (y[:, k], u) for c, k, u in zip(CHANNELS, STATE_COLUMNS, CHANNEL_UNITS)}
+    for c in data.channel_columns[3:]:  # a measured flow or rod force: the plant's output
+        name, output, unit = OUTPUT_CHANNELS[c]
+        predicted[name] = (np.asarray(res.outputs[output]), unit)
     return Prediction(header, rows, predicted, f"status {Status(int(res.status)).name}")
 
 

@@ -26,12 +26,22 @@ from ...kernel.solver import SolverSettings
 from ..fitting import Channel, FitParameter
 from .rig import COMMAND_BETWEEN_SAMPLES
 
+#: The channels read from the plant's state, always in a record's channel (NaN and
+#: masked where not measured).
 CHANNELS = ("x_p", "P_1", "P_2")
 #: The :class:`TimeSeries` columns of those channels, in the same order.
-MEASURED_COLUMNS = ("xp", "P1", "P2")
+STATE_COLUMNS_MEASURED = ("xp", "P1", "P2")
 CHANNEL_UNITS = ("m", "Pa", "Pa")
-#: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa.
-DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4}
+#: The channels read from the plant's outputs, in a record's channel only when it
+#: measures them: column -> (channel, plant output, unit). ``Q``: the flow from the
+#: valve's A port into chamber 1 (a flow meter in that line); ``F``: the rod force
+#: F_hyd − F_f, eq. (2.9) (a load cell between rod and load).
+OUTPUT_CHANNELS = {"Q": ("Q", "Q_1", "m^3/s"), "F": ("F", "F", "N")}
+#: Every measured column a record may carry.
+MEASURED_COLUMNS = STATE_COLUMNS_MEASURED + tuple(OUTPUT_CHANNELS)
+#: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa, σ_Q = 1e-6 m³/s (0.06 L/min),
+#: σ_F = 10 N (the rig file's ``[noise]`` table sets them per rig).
+DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4, "Q": 1e-6, "F": 10.0}
 
 
 #: The command columns a record may carry, with their SI units: the spool position,
@@ -49,9 +59,10 @@ class TimeSeries:
         xv [m]: the command as spool position, or ``None`` when the record has the
             valve current ``i`` instead.
         xp [m], P1 [Pa], P2 [Pa]: the measured channels, arrays like ``t``; any of
-            them may be ``None`` (not measured), but not all. A channel not
-            measured is stored as NaN and masked like a clipped sample: no fit,
-            gap or residual count uses it (:attr:`measured` lists the others).
+            them may be ``None`` (not measured), but not all of these and ``Q``,
+            ``F``. A channel not measured is stored as NaN and masked like a
+            clipped sample: no fit, gap or residual count uses it (:attr:`measured`
+            lists the others).
         source: where the data came from (file name or generator description).
         truth: for generated data, the hidden effects and strengths (else empty).
         dropped_lines: file lines skipped as dropouts when read (empty or non-finite cells).
@@ -60,6 +71,8 @@ class TimeSeries:
             masked, they carry no weight in any fit or gap.
         i [A]: the command as valve current (``xv`` is then ``None``); the rig's
             ``rated_current`` scales it to a spool position (:meth:`~.rig.Rig.plant`).
+        Q [m³/s], F [N]: optional measured flow from the valve's A port into chamber 1
+            and rod force (:data:`OUTPUT_CHANNELS`), ``None`` when not measured.
     """
 
     t: np.ndarray
@@ -72,6 +85,8 @@ class TimeSeries:
     dropped_lines: tuple[int, ...] = ()
     clipped: dict = dataclasses.field(default_factory=dict)
     i: np.ndarray | None = None
+    Q: np.ndarray | None = None
+    F: np.ndarray | None = None
     measured: tuple[str, ...] = dataclasses.field(init=False)
 
     def __post_init__(self):
@@ -90,6 +105,8 @@ class TimeSeries:
         object.__setattr__(self, "measured", measured)
         for name in ("t", self.command_column) + MEASURED_COLUMNS:
             a = getattr(self, name)
+            if a is None and name in OUTPUT_CHANNELS:
+                continue  # an output channel not measured has no column
             a = np.full(n, np.nan) if a is None else np.asarray(a, float)
             object.__setattr__(self, name, a)
             if a.ndim != 1 or a.size != n:
@@ -106,11 +123,32 @@ class TimeSeries:
         """The command's samples, in the :data:`COMMAND_UNITS` unit of :attr:`command_column`."""
         return getattr(self, self.command_column)
 
+    @property
+    def channel_columns(self) -> tuple[str, ...]:
+        """The columns of the record's channel: ``xp, P1, P2``, then the measured ones
+        of :data:`OUTPUT_CHANNELS` (``Q``, ``F``)."""
+        return STATE_COLUMNS_MEASURED + tuple(c for c in OUTPUT_CHANNELS if c in self.measured)
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The channel names of :attr:`channel_columns` (``x_p, P_1, P_2``, ``Q``, ``F``)."""
+        return CHANNELS + tuple(OUTPUT_CHANNELS[c][0] for c in self.channel_columns[3:])
+
+    @property
+    def channel_units(self) -> tuple[str, ...]:
+        return CHANNEL_UNITS + tuple(OUTPUT_CHANNELS[c][2] for c in self.channel_columns[3:])
+
+    @property
+    def plant_outputs(self) -> tuple[str, ...]:
+        """The plant outputs of the measured ``Q``, ``F`` channels, in channel order."""
+        return tuple(OUTPUT_CHANNELS[c][1] for c in self.channel_columns[3:])
+
     def valid(self) -> np.ndarray:
-        """(n, 3) False at the :attr:`clipped` samples of x_p, P_1, P_2 and on every
-        sample of a channel not :attr:`measured`."""
-        ok = np.ones((np.size(self.t), 3), bool)
-        for k, c in enumerate(MEASURED_COLUMNS):
+        """(n, channels) False at the :attr:`clipped` samples and on every sample of a
+        channel not :attr:`measured` (columns :attr:`channel_columns`)."""
+        cols = self.channel_columns
+        ok = np.ones((np.size(self.t), len(cols)), bool)
+        for k, c in enumerate(cols):
             ok[np.asarray(self.clipped.get(c, ()), int), k] = False
             if c not in self.measured:
                 ok[:, k] = False
@@ -118,8 +156,9 @@ class TimeSeries:
 
     @property
     def observed(self) -> np.ndarray:
-        """(n, 3): x_p, P_1, P_2 (NaN in a channel not measured)."""
-        return np.stack([self.xp, self.P1, self.P2], axis=1)
+        """(n, channels): x_p, P_1, P_2 (NaN in a channel not measured), then the
+        measured ``Q``, ``F`` (:attr:`channel_columns`)."""
+        return np.stack([getattr(self, c) for c in self.channel_columns], axis=1)
 
     def command(self, between: str = "spline") -> AbstractSignal:
         """The command through its samples (x_v [m] or i [A]): between them a natural
@@ -249,7 +288,12 @@ def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fra
     (:func:`~hydrajax.workflows.effect_search.evaluate` counts training elements
     of positive weight only).
 
-    Returns the channel and the held-out mask (n + K − 1, 3) (True on held-out
+    A record that measures the flow ``Q`` or the rod force ``F`` has those
+    columns after x_p, P_1, P_2 (:attr:`~TimeSeries.channels`), read from the
+    plant's outputs at the samples (``Q_1``, ``F``); their continuity rows have
+    weight 0 (an output is no state).
+
+    Returns the channel and the held-out mask (n + K − 1, channels) (True on held-out
     samples; the continuity rows are False)."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     n = data.t.size
@@ -258,13 +302,23 @@ def time_series_channel(data: TimeSeries, substeps: int, sigma=None, heldout_fra
     length = int(starts[1]) if k > 1 else n - 1
     t = data.t - data.t[0]
     idx = np.minimum(starts[:, None] + np.arange(length + 1)[None, :], n - 1)
+    names = data.channels
+    missing = [c for c in names if c not in sigma]
+    if missing:
+        raise ParameterError(f"time_series_channel({data.source}): no noise level for the "
+                             f"measured channels {missing}; sigma has {sorted(sigma)}")
+    c = len(names)
     held = np.concatenate([heldout_mask(n, heldout_fraction), np.zeros(k - 1, bool)])
-    valid = np.concatenate([data.valid(), np.ones((k - 1, 3), bool)])
-    held2 = np.repeat(held[:, None], 3, axis=1) & valid
-    obs = np.concatenate([np.where(valid[:n], data.observed, 0.0), np.zeros((k - 1, 3))])
-    sig = np.broadcast_to(np.asarray([sigma[c] for c in CHANNELS], float), obs.shape).copy()
-    ch = Channel(",".join(CHANNELS), _SegmentedStates(substeps, n), jnp.asarray(t[idx]),
-                 obs, sig, (~held2 & valid).astype(float), "m,Pa,Pa")
+    # the continuity rows tie the states; an output channel has none (weight 0 there)
+    joins = np.zeros((k - 1, c), bool)
+    joins[:, :3] = True
+    valid = np.concatenate([data.valid(), joins])
+    held2 = np.repeat(held[:, None], c, axis=1) & valid
+    obs = np.concatenate([np.where(valid[:n], data.observed, 0.0), np.zeros((k - 1, c))])
+    sig = np.broadcast_to(np.asarray([sigma[nm] for nm in names], float), obs.shape).copy()
+    ch = Channel(",".join(names), _SegmentedStates(substeps, n, data.plant_outputs),
+                 jnp.asarray(t[idx]), obs, sig, (~held2 & valid).astype(float),
+                 ",".join(data.channel_units))
     return ch, held2
 
 
@@ -301,7 +355,7 @@ def _segment_states_of(model, k):
 
 
 class _SegmentedStates(eqx.Module):
-    """Simulated (x_p, P_1, P_2) at the n samples, then the continuity rows (module
+    """Simulated (x_p, P_1, P_2, and the ``outputs``) at the n samples, then the continuity rows (module
     :func:`time_series_channel`); non-finite values read as 0.
 
     Differentiated by a custom forward rule: the sensitivities to a segment's
@@ -314,6 +368,8 @@ class _SegmentedStates(eqx.Module):
 
     substeps: int = eqx.field(static=True)
     rows: int = eqx.field(static=True)
+    #: plant outputs appended as columns (``model.outputs(t, y)[name]`` at the samples)
+    outputs: tuple[str, ...] = eqx.field(static=True, default=())
 
     def __call__(self, model, segment_times):
         dyn, static = eqx.partition(model, eqx.is_inexact_array)
@@ -340,9 +396,27 @@ class _SegmentedStates(eqx.Module):
             jumps = ys[:-1, length][:, cols] - ys[1:, 0][:, cols]
             return jnp.concatenate([samples, jumps], axis=0)
 
+        def read_outputs(leaves_, ys, times):
+            """(rows, outputs): the plant outputs at the samples, then 0 on the
+            continuity rows."""
+            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static).prepared()
+            at = jax.vmap(jax.vmap(lambda t_, y_: jnp.stack([m.outputs(t_, y_)[nm]
+                                                             for nm in self.outputs])))
+            vals = at(times, ys)
+            length = ys.shape[1] - 1
+            samples = jnp.concatenate([vals[:, :length].reshape(-1, vals.shape[-1]),
+                                       vals[-1, length:]], axis=0)[:self.rows]
+            return jnp.concatenate([samples, jnp.zeros((k - 1, len(self.outputs)))], axis=0)
+
+        def channel(leaves_, ys, times):
+            out = assemble(ys)
+            if self.outputs:
+                out = jnp.concatenate([out, read_outputs(leaves_, ys, times)], axis=1)
+            return out
+
         @jax.custom_jvp
         def run(leaves_, times):
-            return assemble(states(leaves_, times)[0])
+            return channel(leaves_, states(leaves_, times)[0], times)
 
         def rule(primals, tangents):
             leaves_, times = primals
@@ -369,8 +443,16 @@ class _SegmentedStates(eqx.Module):
                 t0 = jnp.concatenate([jnp.zeros((1, 4)), t_leaves[seg]], axis=0)
                 t_ys = t_ys + jnp.einsum("klsj,kj->kls", local, t0)
             out = assemble(ys)
+            t_out = assemble(t_ys)
+            if self.outputs:  # the outputs read the states and the model's leaves
+                dense = [jnp.zeros_like(leaves_[i]) if isinstance(t, zero) else t
+                         for i, t in enumerate(t_leaves)]
+                o, t_o = jax.jvp(lambda lv, y_: read_outputs(lv, y_, times),
+                                 (list(leaves_), ys), (dense, t_ys))
+                out, t_out = (jnp.concatenate([out, o], axis=1),
+                              jnp.concatenate([t_out, t_o], axis=1))
             ok = jnp.isfinite(out)
-            return jnp.where(ok, out, 0.0), jnp.where(ok, assemble(t_ys), 0.0)
+            return jnp.where(ok, out, 0.0), jnp.where(ok, t_out, 0.0)
 
         run.defjvp(rule, symbolic_zeros=True)
         out = run(leaves, segment_times)

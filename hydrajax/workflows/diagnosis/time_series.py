@@ -50,8 +50,8 @@ DEFAULT_FIT = FitSettings(rtol=1e-6, atol=1e-8, max_steps=100, covariance="sigma
 INITIAL_STATE = {"x_p": ("initial_position", "m"), "v_p": ("initial_velocity", "m/s"),
                  "P_1": ("initial_pressures[0]", "Pa"), "P_2": ("initial_pressures[1]", "Pa")}
 #: What the gaps of a time-series diagnosis measure.
-GAP_UNIT = ("noise-normalised rms over x_p, P_1, P_2 on the held-out segment "
-            "(1 = noise floor)")
+GAP_UNIT = ("noise-normalised rms over the measured channels (x_p, P_1, P_2, Q, F) on the "
+            "held-out segment (1 = noise floor)")
 
 
 def baseline_parameters(rig, plant, command_column: str = "xv"):
@@ -145,7 +145,9 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 
     Args:
         effects: candidate names (default: the whole system library).
-        sigma: noise levels ``{"x_p": m, "P_1": Pa, "P_2": Pa}`` (default 1 µm, 20 kPa).
+        sigma: noise levels ``{"x_p": m, "P_1": Pa, "P_2": Pa, "Q": m^3/s, "F": N}``;
+            a channel not given has its :data:`~.records.DEFAULT_SIGMA` (1 µm,
+            20 kPa, 1e-6 m³/s, 10 N).
         heldout_fraction: the last part of the record used only to confirm a choice.
         substeps: RK4 steps per sample interval of every simulation in the fits
             (default :func:`default_substeps`). The report's ``integration_error``
@@ -167,7 +169,7 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
     plus ``prediction`` callables for plotting."""
-    sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
+    sigma = {**DEFAULT_SIGMA, **(sigma or {})}
     plant = start_plant(rig, data, segment_length)
     substeps = default_substeps(data, rig) if substeps is None else substeps
     channel, held = time_series_channel(data, substeps, sigma, heldout_fraction,
@@ -250,6 +252,7 @@ def diagnose_record_file(data_path, rig_path, *, effects=None, substeps: int | N
                 f"{float(getattr(data, c)[rows[0]]):.6g} {COLUMN_UNITS[c]} "
                 f"(clipped; rows {_spans(rows)} from 0) masked: no fit or gap uses them")
     rep = diagnose_time_series(data, rig, effects=effects, substeps=substeps,
+                               sigma=rig_file.noise.sigma(),
                                segment_length=SEGMENT_LENGTH if segment_length is None
                                else segment_length,
                                robust=HUBER_THRESHOLD if robust else None, log=log)
