@@ -124,7 +124,8 @@ def run_design(args) -> int:
         effects = parse_effects(args.effects)
         if not args.rig.exists():
             raise DataError(f"{args.rig}: no such file")
-        rig = read_rig_source(args.rig)[0].rig()
+        rig_file = read_rig_source(args.rig)[0]
+        rig = rig_file.rig()
         duration = _quantity("--duration", args.duration, "s")
         rate = _quantity("--rate", args.rate, "Hz")
         f_min = None if args.f_min is None else _quantity("--f-min", args.f_min, "Hz")
@@ -146,7 +147,8 @@ def run_design(args) -> int:
         strengths = parse_strengths(args.strengths, effects)
         design = design_excitation(rig, effects, duration, rate, strengths=strengths,
                                    limits=limits, n_frequencies=args.lines, f_min=f_min,
-                                   f_max=f_max, max_steps=args.max_steps, log=print)
+                                   f_max=f_max, max_steps=args.max_steps,
+                                   sigma=rig_file.noise.sigma(), log=print)
     except ValueError as e:  # ConfigError, DataError, QuantityError, ParameterError
         print(f"hydrajax design: {e}", file=sys.stderr)
         return 2
