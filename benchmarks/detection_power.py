@@ -11,7 +11,11 @@ program). Excitation per effect (``EXCITATION``): the multi-sine (0.8 s at
 250 Hz) for the motion effects, the ``resonance`` multi-sine (0.5 s at 800 Hz,
 lines at 0.65 and 0.87 of the hydraulic frequency) for entrained air and spool
 lag, which the slow multi-sine barely excites, and for the cross-port leak,
-which the slow one cannot tell from a spool lag. Candidates: the whole system
+which the slow one cannot tell from a spool lag. ``--excitation designed``: the
+command ``hydrajax design`` plans for the hidden effect alone at its nominal
+strength (``design_excitation``, D-optimal, default limits), with the duration
+and rate of that effect's built-in excitation, so that the rows compare
+excitations at equal length, rate and limits. Candidates: the whole system
 library unless ``--candidates`` names fewer.
 
 Records, per effect and strength: the share of seeds in which the effect is
@@ -65,11 +69,37 @@ def scaled(name, fraction):
     return {k: (v if k in SHAPE_PARAMETERS else v * fraction) for k, v in NOMINAL[name].items()}
 
 
+_DESIGNS = {}
+
+
+def designed_command(name, duration, rate, log=None):
+    """The designed excitation for ``name`` alone at its nominal strength (cached)."""
+    key = (name, duration, rate)
+    if key not in _DESIGNS:
+        from hydrajax.workflows.design import design_excitation
+
+        t0 = time.time()
+        d = design_excitation(RIG, [name], duration, rate,
+                              strengths={name: NOMINAL[name]})
+        if not d.assessments["designed"].within_limits:
+            raise RuntimeError(f"the design for {name} breaks a limit")
+        _DESIGNS[key] = d
+        if log:
+            log(f"  designed for {name} in {time.time() - t0:.0f} s: criterion "
+                f"{d.criterion_start:.4g} -> {d.criterion:.4g}")
+    return _DESIGNS[key]
+
+
 def run_case(name, fraction, seeds, candidates=None, excitation=None, log=None):
     """Diagnose ``len(seeds)`` noise realisations of one hidden-effect record; one row."""
     kind, duration, rate = excitation or EXCITATION[name]
     hidden = {} if name == "none" else {name: scaled(name, fraction)}
-    records = generate_seeds(RIG, kind, hidden, seeds, duration=duration, rate=rate)
+    if kind == "designed":
+        _, duration, rate = EXCITATION[name]
+        command = designed_command(name, duration, rate, log).signal
+    else:
+        command = kind
+    records = generate_seeds(RIG, command, hidden, seeds, duration=duration, rate=rate)
     answers, alternatives, effects, gaps_b, gaps_a, fitted, secs = [], [], [], [], [], [], []
     integration = []
     for data in records:
@@ -113,11 +143,14 @@ def main(argv=None):
     ap.add_argument("--effects", default=",".join(["none"] + list(NOMINAL)))
     ap.add_argument("--candidates", default="",
                     help="candidate effects, comma-separated (default: the whole library)")
-    ap.add_argument("--excitation", default="auto", choices=["auto", "multisine", "resonance"],
-                    help="auto: EXCITATION per effect")
+    ap.add_argument("--excitation", default="auto",
+                    choices=["auto", "multisine", "resonance", "designed"],
+                    help="auto: EXCITATION per effect; designed: planned for the effect "
+                         "with the length and rate of its EXCITATION")
     ap.add_argument("--out", type=Path, default=Path("results/detection_power"))
     args = ap.parse_args(argv)
-    exc = {"auto": None, "multisine": MULTISINE, "resonance": RESONANCE}[args.excitation]
+    exc = {"auto": None, "multisine": MULTISINE, "resonance": RESONANCE,
+           "designed": ("designed", None, None)}[args.excitation]
     fractions = [float(f) for f in args.fractions.split(",")]
     candidates = [c for c in args.candidates.split(",") if c] or None
     args.out.mkdir(parents=True, exist_ok=True)

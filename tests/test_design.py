@@ -283,10 +283,8 @@ def test_designed_excitation_names_the_leak_in_nine_of_ten_seeds(pair_design):
 
 
 @pytest.mark.expensive
-@pytest.mark.xfail(strict=True, reason="measured 0 of 3 seeds (2026-12-21): the diagnosis' "
-                   "refit of a 5 ms spool lag from the calibrated baseline does not converge "
-                   "in 50 steps on the designed record (gap 10.5, the leak is named); see "
-                   "docs/design.md, 'Not yet'")
 def test_designed_excitation_names_the_spool_lag_in_nine_of_ten_seeds(pair_design):
+    # before the lag's refit tried further starts (spool_dynamics.LAG_STARTS): 0 of 3,
+    # the fit from 1 ms slid to tau -> 0 with beta lowered (gap 10.5, the leak named)
     assert named_in_seeds(pair_design, {"spool_dynamics": {"tau": 5e-3}},
                           "spool_dynamics", range(10)) >= 9

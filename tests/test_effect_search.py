@@ -364,3 +364,48 @@ def test_huber_weights_converge_to_the_huber_estimate_of_scipy():
     np.testing.assert_allclose(np.asarray(model.coef[:2]), ref.x, rtol=1e-6)
     plain = np.linalg.lstsq(a, y[~HELD], rcond=None)[0]
     assert np.max(np.abs(plain - ref.x)) > 10 * np.max(np.abs(np.asarray(model.coef[:2]) - ref.x))
+
+
+# ------------------------------------------------------------ refit starts
+# y = b0 + sin(ω x) on x in [-1, 1], ω = 12: the misfit in ω is not convex (it
+# oscillates), so a local refit from ω = 1 stops in a wrong minimum; among the
+# further starts 3, 10, 30 the misfit at 10 is lowest (∫ sin 12x sin 10x dx = 0.46
+# over the range, against 0.002 at 3 and −0.02 at 30), and the fit from there
+# reaches ω = 12 (its error at the range's ends, 2 rad, is inside the basin).
+
+
+class Sine(eqx.Module):
+    b0: jax.Array = eqx.field(default_factory=lambda: jnp.zeros(()))
+    omega: jax.Array = eqx.field(default_factory=lambda: jnp.zeros(()))
+
+
+def _sine(model, x):
+    return model.b0 + jnp.sin(model.omega * x)
+
+
+def _frequency(starts=()):
+    return Effect("frequency", "adds sin(omega x)",
+                  (EffectParameter("omega", "omega", 0.0, 0.0, 50.0, 1.0, "rad", 1.0,
+                                   starts=starts),))
+
+
+@pytest.mark.parametrize("starts", [(), (3.0, 10.0, 30.0)], ids=["start_only", "starts"])
+def test_a_refit_starts_where_the_misfit_is_lowest(starts):
+    from hydrajax.workflows.effect_search import refit_with
+
+    rng = np.random.default_rng(0)
+    y = 1.0 + np.sin(12.0 * X) + rng.normal(0, SIGMA, N)
+    ch = Channel("y", _sine, jnp.asarray(X), jnp.asarray(y), SIGMA, 1.0, "1")
+    effect = _frequency(starts)
+    base = [FitParameter("b0", "b0", unit="1", typical=1.0)]
+    model = Sine(jnp.asarray(1.0), jnp.asarray(0.0))
+    pset = ParameterSet.resolve(model, full_parameters(base, [effect]))
+    free = np.array([True, False])
+    r = refit_with(model, pset, free, effect, [ch], FIT)
+    omega = float(np.asarray(r.estimates)[list(r.names).index("frequency.omega")])
+    if starts:
+        se = float(np.asarray(r.standard_errors)[list(r.names).index("frequency.omega")])
+        assert abs(omega - 12.0) < 4 * se and se < 0.05
+        assert float(r.reduced_chi2) < 1.3
+    else:  # the local fit from ω = 1 alone does not get there
+        assert abs(omega - 12.0) > 1.0 and float(r.reduced_chi2) > 10

@@ -160,11 +160,17 @@ def generate_seeds(rig, kind: str, hidden: dict | None, seeds, *, duration: floa
                    settings: SolverSettings = TRUTH_SETTINGS) -> list[TimeSeries]:
     """One record per noise seed in ``seeds`` (see :func:`generate`).
 
+    ``kind`` may also be a command signal [m] itself (an :class:`AbstractSignal`,
+    e.g. a designed excitation's ``signal``, :mod:`hydrajax.workflows.design`);
+    its records are labelled ``"given"``.
+
     With ``phase_seed`` given (default 0) every record has the same excitation and
     the rig is simulated once: the records differ by their noise only (what a
     detection-power study over noise realisations needs). With ``phase_seed=None``
     each seed also draws its own phases (one simulation per seed)."""
     hidden = hidden or {}
+    given = kind if isinstance(kind, AbstractSignal) else None
+    kind = "given" if given is not None else kind
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     ts = np.arange(int(round(duration * rate))) / rate
     cache = {}
@@ -173,8 +179,8 @@ def generate_seeds(rig, kind: str, hidden: dict | None, seeds, *, duration: floa
         rng = np.random.default_rng(seed)
         key = phase_seed
         if key not in cache or phase_seed is None:
-            command = excitation(kind, rig, duration,
-                                 rng if phase_seed is None else np.random.default_rng(phase_seed))
+            command = given if given is not None else excitation(
+                kind, rig, duration, rng if phase_seed is None else np.random.default_rng(phase_seed))
             plant = truth_plant(rig, command, hidden)
             res = simulate(plant, jnp.asarray(ts), settings)
             if int(res.status) != Status.SUCCESS:

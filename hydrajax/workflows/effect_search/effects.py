@@ -26,6 +26,13 @@ class EffectParameter:
         score: the parameter is a strength tested by the score test at ``off``
             (``False`` for shape parameters that matter only once the strength is
             non-zero, e.g. the leakage gain k).
+        starts: further values [unit] a full refit may start from: before each
+            refit the training misfit is evaluated at the usual start (the
+            one-step estimate or ``start``) and at each of these, and the fit
+            starts from the lowest (:func:`~.refit.refit_with`). For a parameter
+            whose misfit is not convex, e.g. a lag: from a start well below the
+            true value a fit can slide to the off value while the calibration
+            mimics the effect.
     """
 
     name: str
@@ -37,6 +44,7 @@ class EffectParameter:
     unit: str
     start: float
     score: bool = True
+    starts: tuple[float, ...] = ()
 
     def fit_parameter(self, prefix: str) -> FitParameter:
         """The parameter as a linearly scaled :class:`FitParameter` named ``prefix.name``."""

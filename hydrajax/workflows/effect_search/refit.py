@@ -20,7 +20,7 @@ import numpy as np
 from ..fitting import FitResult, fit
 from ..fitting.parameters import ParameterSet
 from .effects import Effect
-from .score import effect_columns
+from .score import effect_columns, residual_vector
 
 #: Relative margin (of a parameter's typical value) by which a start is moved off a bound.
 START_MARGIN = 1e-6
@@ -60,16 +60,46 @@ def refit_with(model, pset: ParameterSet, free, effect, channels, settings, star
     it = iter(start if start is not None else [])
     values = [p.refit_start(next(it, None)) if p.score else p.clip_start(p.start)
               for p in effect.parameters]
-    m = effect.with_values(model, values)
-    if effect.refit_variant is not None:
-        m = effect.refit_variant(m)
     free = np.asarray(free, bool).copy()
     free[effect_columns(pset, effect)] = True
     starts = [None]
     if prior is not None:  # the baseline parameters come first in the set
         starts.append(np.asarray(prior, float))
-    return best_of([fit_free(m, pset, free, channels, settings, baseline_start=b)
-                    for b in starts])
+    fits = []
+    for b in starts:
+        best = _lowest_misfit_start(model, pset, effect, values, channels, b)
+        fits.append(fit_free(_effect_model(model, effect, best), pset, free, channels,
+                             settings, baseline_start=b))
+    return best_of(fits)
+
+
+def _effect_model(model, effect, values):
+    m = effect.with_values(model, values)
+    return m if effect.refit_variant is None else effect.refit_variant(m)
+
+
+def _lowest_misfit_start(model, pset, effect, values, channels, baseline_start):
+    """``values``, or ``values`` with one parameter moved to one of its
+    :attr:`~.effects.EffectParameter.starts`, whichever has the lowest weighted
+    training misfit with the baseline at ``baseline_start`` (``None``: as in
+    ``model``); ``values`` unchanged when no parameter has further starts (no
+    simulation is run then)."""
+    options = [list(values)]
+    for j, p in enumerate(effect.parameters):
+        options += [values[:j] + [p.clip_start(s)] + values[j + 1:] for s in p.starts]
+    if len(options) == 1:
+        return values
+    base = model
+    if baseline_start is not None:
+        full = ParameterSet.resolve(model, pset.parameters)
+        a = full.read(model)
+        a[:len(baseline_start)] = baseline_start
+        base = full.insert(model, a)
+    costs = []
+    for v in options:
+        r = np.asarray(residual_vector(_effect_model(base, effect, v), channels))
+        costs.append(float(np.sum(r * r)) if np.all(np.isfinite(r)) else np.inf)
+    return options[int(np.argmin(costs))]
 
 
 def fit_free(model, pset: ParameterSet, free, channels, settings, *, baseline_start=None):
