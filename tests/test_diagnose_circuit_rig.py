@@ -26,6 +26,7 @@ from hydrajax.workflows.diagnosis import (
     read_rig,
     write_time_series,
 )
+from hydrajax.workflows.diagnosis.data import read_rig_file
 
 #: The README's diagnosis rig (tests/hidden_effects.py) with a rated current and a
 #: leakage-gain start, so that the [diagnosis] table is read too.
@@ -77,6 +78,8 @@ damping = "1500 N s/m"
 rated_current = "10 mA"
 [diagnosis.options]
 leakage_gain = 0.5
+[diagnosis.noise]
+Q = "0.1 L/min"
 """
 
 
@@ -96,6 +99,11 @@ def test_the_circuit_read_as_a_rig_is_the_rig_file(files):
         assert got[k] == (pytest.approx(v, rel=1e-14) if isinstance(v, float) else v), k
     assert replaced == ["elements.valve.command", "nodes.A.initial_pressure",
                         "nodes.B.initial_pressure"]
+    # [diagnosis.noise] is the rig file's [noise]: the flow meter's, the rest default
+    noise, default = rig_file.noise.sigma(), read_rig_file(rig_path).noise.sigma()
+    assert noise["Q"] == pytest.approx(0.1e-3 / 60, rel=1e-12)
+    assert {k: v for k, v in noise.items() if k != "Q"} == {k: v for k, v in default.items()
+                                                           if k != "Q"}
     # a rig file reads as before
     plain, replaced = read_rig_source(rig_path)
     assert plain.rig() == read_rig(rig_path) and replaced == []

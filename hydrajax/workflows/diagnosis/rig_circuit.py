@@ -31,7 +31,7 @@ in the circuit is not used (:func:`rig_file_of_netlist` returns what it set
 aside, for the log).
 
 The ``[diagnosis]`` table of the same file holds what a rig file's ``[fit]``,
-``[options]`` and ``[channels]`` tables and ``valve.rated_current`` hold.
+``[options]``, ``[noise]`` and ``[channels]`` tables and ``valve.rated_current`` hold.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ import pydantic
 
 from ...io.schema import ConfigError, Quantity, Strict, error_lines, validate
 from ...systems.netlist import Netlist
-from .data import ChannelsTable, FitTable, OptionsTable, RigFile
+from .data import ChannelsTable, FitTable, NoiseTable, OptionsTable, RigFile
 
 #: Cylinder and valve parameters that are diagnosis effects: off in the baseline.
 EFFECTS_IN_THE_CIRCUIT = {
@@ -55,10 +55,11 @@ SET_BY_THE_RECORD = ("initial_position", "initial_velocity")
 
 class DiagnosisTable(Strict):
     """``[diagnosis]`` of a circuit file: the rig file's ``[fit]``, ``[options]``,
-    ``[channels]`` and the valve's rated current."""
+    ``[noise]``, ``[channels]`` and the valve's rated current."""
 
     fit: FitTable = FitTable()
     options: OptionsTable = OptionsTable()
+    noise: NoiseTable = NoiseTable()
     channels: ChannelsTable | None = None
     rated_current: Quantity("A", gt=0) | None = None
 
@@ -154,6 +155,7 @@ def rig_file_of_netlist(netlist: Netlist, diagnosis: dict | None, file) -> tuple
                  "k": cs.values["stiffness"]},
         "fit": table.fit.model_dump(),
         "options": options,
+        "noise": table.noise.model_dump(),
         "channels": None if table.channels is None else table.channels.model_dump(),
     }
     rig_file = validate(RigFile, raw, f"{file} (the circuit read as a rig)")
