@@ -155,8 +155,9 @@ def generate(rig, kind: str, hidden: dict | None = None, *, seed: int = 0, durat
                           phase_seed=phase_seed, settings=settings)[0]
 
 
-def generate_seeds(rig, kind: str, hidden: dict | None, seeds, *, duration: float = 1.0,
-                   rate: float = 400.0, sigma: dict | None = None, phase_seed: int | None = 0,
+def generate_seeds(rig, kind: str | AbstractSignal, hidden: dict | None, seeds, *,
+                   duration: float = 1.0, rate: float = 400.0, sigma: dict | None = None,
+                   phase_seed: int | None = 0,
                    settings: SolverSettings = TRUTH_SETTINGS) -> list[TimeSeries]:
     """One record per noise seed in ``seeds`` (see :func:`generate`).
 

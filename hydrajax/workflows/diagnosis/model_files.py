@@ -221,8 +221,8 @@ def predict_rig(model_path, input_path, options: PredictOptions) -> Prediction:
     """Simulate a rig model on the record ``input_path`` (``t``, the command ``xv`` or
     ``i``, and the measured channels, :func:`~.data.read_time_series`)
     (adaptive solve at :data:`~.records.REFERENCE_SETTINGS`): x_p, P_1, P_2 at its
-    times, and ``Q``, ``F`` where the record measures them. ``options.initial_state`` as for :func:`read_rig_model`; the status line
-    names the solver status."""
+    times, and ``Q``, ``F`` where the record measures them. ``options.initial_state``
+    as for :func:`read_rig_model`; the status line names the solver status."""
     f = load(RigModelFile, model_path)
     data = read_time_series(input_path, f.rig.rig())
     header, rows = read_csv_table(input_path)

@@ -355,8 +355,9 @@ def _segment_states_of(model, k):
 
 
 class _SegmentedStates(eqx.Module):
-    """Simulated (x_p, P_1, P_2, and the ``outputs``) at the n samples, then the continuity rows (module
-    :func:`time_series_channel`); non-finite values read as 0.
+    """Simulated (x_p, P_1, P_2, then the plant's ``outputs``) at the n samples, then
+    the continuity rows (module :func:`time_series_channel`); non-finite values read
+    as 0.
 
     Differentiated by a custom forward rule: the sensitivities to a segment's
     start state are those of that segment alone (4 directions, every segment
