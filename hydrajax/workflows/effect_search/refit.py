@@ -52,6 +52,11 @@ def refit_with(model, pset: ParameterSet, free, effect, channels, settings, star
     converged one is kept: a baseline calibrated without the effect may have
     absorbed it into distorted values from which the refit cannot escape.
 
+    An effect parameter with further ``starts``
+    (:attr:`~.effects.EffectParameter.starts`) is started, in each fit, from
+    whichever of ``start`` and those values gives the lowest weighted misfit at
+    that fit's baseline (:func:`_lowest_misfit_start`).
+
     Every fit adjusts the parameters of the whole ``pset`` with the others held
     (``fit(..., free=...)``): the refits of every candidate, from either start,
     share one compiled program per model structure (the baseline calibration
