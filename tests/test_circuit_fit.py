@@ -18,12 +18,18 @@ RECORD = ROOT / "sweeps" / "data" / "supply_rig_record.csv"
 
 
 def test_the_shipped_record_is_the_independent_models():
-    """sweeps/data/supply_rig_record.csv is ``independent_circuit.record()``, as written."""
+    """sweeps/data/supply_rig_record.csv is ``independent_circuit.record()``, as written.
+
+    The pressures agree to 1e-4 of the record's noise σ: LSODA at rtol 1e-10
+    takes slightly different steps on different machines (measured: up to
+    2.3e-6 bar, 1e-5 σ, against the file), so a relative 1e-8 would test the
+    platform, not the file."""
     t, p_s, p_l = ic.record()
     got = np.loadtxt(RECORD, delimiter=",", skiprows=1)
+    sigma_bar = ic.RECORD["sigma"] / 1e5
     np.testing.assert_allclose(got[:, 0], t, rtol=1e-9)
-    np.testing.assert_allclose(got[:, 1], p_s, rtol=1e-8)
-    np.testing.assert_allclose(got[:, 2], p_l, rtol=1e-8)
+    np.testing.assert_allclose(got[:, 1], p_s, rtol=0, atol=1e-4 * sigma_bar)
+    np.testing.assert_allclose(got[:, 2], p_l, rtol=0, atol=1e-4 * sigma_bar)
 
 
 @pytest.fixture(scope="module")
