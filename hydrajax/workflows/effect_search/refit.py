@@ -20,7 +20,7 @@ import numpy as np
 from ..fitting import FitResult, fit
 from ..fitting.parameters import ParameterSet
 from .effects import Effect
-from .score import effect_columns, residual_vector
+from .score import effect_columns, weighted_misfit
 
 #: Relative margin (of a parameter's typical value) by which a start is moved off a bound.
 START_MARGIN = 1e-6
@@ -100,10 +100,8 @@ def _lowest_misfit_start(model, pset, effect, values, channels, baseline_start):
         a = full.read(model)
         a[:len(baseline_start)] = baseline_start
         base = full.insert(model, a)
-    costs = []
-    for v in options:
-        r = np.asarray(residual_vector(_effect_model(base, effect, v), channels))
-        costs.append(float(np.sum(r * r)) if np.all(np.isfinite(r)) else np.inf)
+    costs = [float(weighted_misfit(_effect_model(base, effect, v), tuple(channels)))
+             for v in options]
     return options[int(np.argmin(costs))]
 
 

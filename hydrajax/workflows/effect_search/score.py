@@ -37,6 +37,14 @@ def residual_vector(model, channels):
     return jnp.concatenate([c.residuals(model).ravel() for c in channels])
 
 
+@eqx.filter_jit
+def weighted_misfit(model, channels):
+    """Σ r² of :func:`residual_vector` (``inf`` where any residual is not finite):
+    one compiled program per model structure, whatever the parameter values."""
+    r = residual_vector(model, channels)
+    return jnp.where(jnp.all(jnp.isfinite(r)), jnp.sum(r * r), jnp.inf)
+
+
 def full_parameters(base_params, library):
     """The parameter set of a search: the baseline's, then every effect's in the library.
 
