@@ -4,14 +4,18 @@
   differences;
 * a known optimum: the time constant τ of y' = (u − y)/τ under a unit sine is best
   measured at ω = 1/τ (closed form), found by the same criterion and optimiser code;
-* the CLI (one small design, shared by the tests below): the files, the limits
-  checked on an independent simulation of the written command, ``command.csv``
-  read by the diagnosis' record reader with noisy channels added, bad input;
+* the CLI (one small design of a valve-current command, shared by the tests
+  below): the files, the limits checked on an independent simulation of the
+  written command, ``command.csv`` read by the diagnosis' record reader with noisy
+  channels added, bad input;
+* a current command's criterion equals the spool command's (the gain's
+  sensitivity column is α's, scaled);
 * ``-m expensive``: the leak vs spool-lag pair diagnosed on records made with a
   designed excitation, seeds counted.
 """
 
 import csv
+import dataclasses
 import json
 
 import diffrax
@@ -27,7 +31,7 @@ from hydrajax.workflows.design import Limits, criterion as cr, rig_design as rd
 from hydrajax.workflows.design.excitation import (MultisineGrid, frequency_grid, padded,
                                                   schroeder_phases)
 from hydrajax.workflows.design.limits import penalty
-from hydrajax.workflows.diagnosis.data import read_time_series, write_time_series
+from hydrajax.workflows.diagnosis.data import read_rig_file, read_time_series, write_time_series
 from hydrajax.workflows.diagnosis.generator import (TRUTH_SETTINGS, SumOfSines, hydraulic_frequency,
                                                     truth_plant)
 from hydrajax.workflows.diagnosis.records import TimeSeries
@@ -111,6 +115,9 @@ def test_first_order_time_constant_is_best_measured_at_omega_one_over_tau():
 # ------------------------------------------------------------------ the CLI
 STRENGTHS = "cylinder_leakage.R_ip=2e-12,spool_dynamics.tau=5e-3"
 DURATION, RATE = 0.4, 250.0
+#: The CLI design's rig is driven by current: ±10 mA opens the spool to ±L.
+RATED_CURRENT = 0.01  # [A]
+CURRENT_RIG_TOML = RIG_TOML.replace("L = 1e-3", f"L = 1e-3\nrated_current = {RATED_CURRENT}")
 SPOOL_LIMIT = 0.45e-3  # [m]: every flat start (amplitude sums 0.8, 1.2, 1.6 L) violates it
 PRESSURE_MARGIN = 0.35  # chamber pressures within [3.5, 6.5] MPa
 
@@ -119,9 +126,10 @@ PRESSURE_MARGIN = 0.35  # chamber pressures within [3.5, 6.5] MPa
 def designed(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("design")
     rig = tmp / "rig.toml"
-    rig.write_text(RIG_TOML)
+    rig.write_text(CURRENT_RIG_TOML)
     out = tmp / "out"
-    code = main(["design", "--rig", str(rig), "--effects", "cylinder_leakage,spool_dynamics",
+    code = main(["design", "--rig", str(rig), "--command", "i",
+                 "--effects", "cylinder_leakage,spool_dynamics",
                  "--duration", f"{DURATION} s", "--rate", f"{RATE} Hz", "--out", str(out),
                  "--strengths", STRENGTHS, "--lines", "4", "--max-steps", "3",
                  "--spool-limit", f"{SPOOL_LIMIT} m", "--pressure-margin", str(PRESSURE_MARGIN),
@@ -141,10 +149,13 @@ def _report_command(doc):
 
 
 def _command(out):
+    """(t [s], x_v [m]) of command.csv, whose command is the valve current."""
     with open(out / "command.csv", newline="") as f:
         rows = list(csv.reader(f))
-    assert rows[0] == ["t", "xv"]
-    return np.array(rows[1:], float).T
+    assert rows[0] == ["t", "i"]
+    t, i = np.array(rows[1:], float).T
+    assert np.max(np.abs(i)) <= RATED_CURRENT  # amperes, not metres
+    return t, i * RIG.L / RATED_CURRENT
 
 
 def test_cli_writes_the_command_the_report_and_the_figure(designed):
@@ -165,6 +176,8 @@ def test_cli_writes_the_command_the_report_and_the_figure(designed):
         assert set(doc["comparison"][k]["snr"]) == {"cylinder_leakage.R_ip",
                                                     "spool_dynamics.tau"}
     assert doc["criterion"]["designed"] == doc["comparison"]["designed"]["criterion"]
+    assert doc["command"] == {"column": "i", "unit": "A",
+                              "spool_position_per_unit": RIG.L / RATED_CURRENT}
 
 
 def test_designed_record_respects_the_limits(designed):
@@ -200,20 +213,59 @@ def test_designed_record_respects_the_limits(designed):
 
 def test_command_csv_is_a_diagnosis_record_once_measured(designed, tmp_path):
     t, xv = _command(designed)
+    i = np.loadtxt(designed / "command.csv", delimiter=",", skiprows=1)[:, 1]
     doc = json.loads((designed / "design.json").read_text())
     cmd = _report_command(doc)
     res = simulate(truth_plant(RIG, cmd, {"cylinder_leakage": {"R_ip": 2e-12}}),
                    jnp.asarray(t), TRUTH_SETTINGS)
     y = np.asarray(res.states)
     rng = np.random.default_rng(0)
-    record = TimeSeries(t, xv, y[:, 0] + rng.normal(0, 1e-6, t.size),
-                        y[:, 2] + rng.normal(0, 2e4, t.size), y[:, 3] + rng.normal(0, 2e4, t.size))
+    record = TimeSeries(t, None, y[:, 0] + rng.normal(0, 1e-6, t.size),
+                        y[:, 2] + rng.normal(0, 2e4, t.size), y[:, 3] + rng.normal(0, 2e4, t.size),
+                        i=i)
     path = tmp_path / "record.csv"
     write_time_series(path, record)
-    data = read_time_series(path, RIG)
+    rig_file = tmp_path / "rig.toml"
+    rig_file.write_text(CURRENT_RIG_TOML)
+    rig = read_rig_file(rig_file).rig()
+    data = read_time_series(path, rig)
     np.testing.assert_array_equal(data.t, t)
-    np.testing.assert_array_equal(data.xv, xv)
-    assert data.measured == ("xp", "P1", "P2")
+    np.testing.assert_array_equal(data.i, i)
+    assert data.command_column == "i" and data.measured == ("xp", "P1", "P2")
+    # the spool position the diagnosis drives its model with is the designed one
+    np.testing.assert_allclose(rig.command_gain("i") * data.i, xv, rtol=1e-12, atol=1e-18)
+
+
+def test_a_current_command_has_the_spool_commands_information():
+    """With the current's gain K_i calibrated in place of α, the effects' profiled
+    information is the spool command's: below the spool's saturation x_v = K_i i
+    and the flow is α x_v φ(ΔP), so ∂y/∂ln K_i = ∂y/∂ln α (same column, same
+    Schur complement)."""
+    rig = dataclasses.replace(RIG, rated_current=RATED_CURRENT)
+    duration, rate = 0.25, 200.0
+    ts = np.arange(int(duration * rate)) / rate
+    grid = MultisineGrid(frequency_grid(4.0, 50.0, 3), rig.L / 3)
+    signal = grid.signal(jnp.asarray(grid.parameters(np.full(3, 0.25 * rig.L),
+                                                     schroeder_phases(3))))
+    s = {}
+    for command in ("xv", "i"):
+        obs = rd.rig_observer(rig, ["cylinder_leakage", "spool_dynamics"],
+                              {"cylinder_leakage": 2e-12, "spool_dynamics": 5e-3}, ts, 8,
+                              command=command)
+        s[command] = np.asarray(cr.information_jit(obs, signal, jnp.zeros(len(obs.names)),
+                                                   obs.n_interest)[0])
+        assert ("valve.current_gain" in obs.names) == (command == "i")
+        assert ("valve.alpha" in obs.names) == (command == "xv")
+    np.testing.assert_allclose(s["i"], s["xv"], rtol=1e-6)
+
+
+def test_a_current_design_needs_the_rated_current(tmp_path, capsys):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG_TOML)
+    code = main(["design", "--rig", str(rig), "--command", "i", "--effects", "valve_lap",
+                 "--duration", "0.5", "--rate", "400", "--out", str(tmp_path / "o"), "--no-cache"])
+    assert code == 2
+    assert "rated_current" in capsys.readouterr().err
 
 
 def test_cli_refuses_an_unknown_effect(tmp_path, capsys):

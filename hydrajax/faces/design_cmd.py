@@ -1,13 +1,14 @@
 """``hydrajax design --rig RIG.toml --effects a,b,c --duration T --rate R --out DIR``: plan the test before it runs.
 
-Designs the spool command (a multisine: fixed log-spaced lines, optimised
+Designs the valve command (a multisine: fixed log-spaced lines, optimised
 amplitudes and phases) that maximises the D-optimal criterion — log det of the
 candidate effects' Fisher information after the rig's calibration and initial
 state are profiled out — for the candidate effects at their assumed strengths,
 within the spool, command-rate, stroke and pressure limits, and compares it
 with the built-in multisine and resonance excitations of the same length and
-rate. Writes ``DIR/command.csv`` (columns t, xv in SI: play it, record
-xp, P1, P2 beside it and give the file to ``hydrajax diagnose``),
+rate. Writes ``DIR/command.csv`` (columns t and xv, or t and i with
+``--command i``, in SI: play it, record xp, P1, P2 beside it and give the file
+to ``hydrajax diagnose``),
 ``DIR/design.json`` and ``DIR/design.png``. See docs/design.md. Exit codes: 0
 done, 2 invalid input.
 """
@@ -28,11 +29,10 @@ from ..workflows.design import Limits, design_excitation
 from ..workflows.design.rig_design import MAX_STEPS
 from ..workflows.diagnosis.effects import SYSTEM_EFFECTS
 from ..workflows.diagnosis.generator import hydraulic_frequency
+from ..workflows.diagnosis.records import COMMAND_COLUMNS
 from .config.rig import read_rig_source
 from .figures.design import design_figure
 
-#: Columns of command.csv: those ``hydrajax diagnose`` reads for the time and the command.
-COMMAND_COLUMNS = ("t", "xv")
 
 
 def register(subparsers) -> None:
@@ -51,6 +51,9 @@ def register(subparsers) -> None:
     p.add_argument("--strengths", default=None, metavar="EFFECT.PARAM=VALUE,...",
                    help="assumed strengths in SI (e.g. 'cylinder_leakage.R_ip=2e-12'); "
                         "default each parameter's typical scale")
+    p.add_argument("--command", choices=COMMAND_COLUMNS, default="xv",
+                   help="what the rig plays: the spool position xv [m] (default) or the valve "
+                        "current i [A], scaled by the rig's valve.rated_current")
     p.add_argument("--lines", type=int, default=8, metavar="N",
                    help="lines of the multisine (default 8)")
     p.add_argument("--f-min", default=None, metavar="F",
@@ -148,17 +151,18 @@ def run_design(args) -> int:
         design = design_excitation(rig, effects, duration, rate, strengths=strengths,
                                    limits=limits, n_frequencies=args.lines, f_min=f_min,
                                    f_max=f_max, max_steps=args.max_steps,
-                                   sigma=rig_file.noise.sigma(), log=print)
+                                   sigma=rig_file.noise.sigma(), command=args.command,
+                                   log=print)
     except ValueError as e:  # ConfigError, DataError, QuantityError, ParameterError
         print(f"hydrajax design: {e}", file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t, xv = design.command()
+    t, u = design.command_samples()
     with open(out / "command.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COMMAND_COLUMNS)
-        for row in zip(t, xv):
+        w.writerow(("t", design.command_column))
+        for row in zip(t, u):
             w.writerow([repr(float(v)) for v in row])
     write_json(out / "design.json", design.report() | {"rig": str(args.rig),
                                                        "f_h_Hz": hydraulic_frequency(rig)})
@@ -187,5 +191,8 @@ def _print(design, out, no_figures):
     for k, v in a["designed"].limits.items():
         print(f"  {k:14s} {v['bound']:10.4g} {v['extreme']:10.4g} {v['margin']:10.4g} "
               f"{v['unit']}{'' if v['ok'] else '  VIOLATED'}")
+    if design.command_column == "i":
+        print(f"command.csv holds the valve current i = x_v / {design.command_gain:.4g} m/A "
+              "(L over the rig's rated current)")
     print(f"wrote {out / 'command.csv'}, {out / 'design.json'}"
           + ("" if no_figures else f", {out / 'design.png'}"))

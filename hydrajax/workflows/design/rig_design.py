@@ -7,7 +7,15 @@ each in units of its assumed strength s: θ = off + s (1 + u), u = 0 at the
 assumed strength, so that 1/se(u) is the signal-to-noise ratio of the effect
 (its strength over its standard error). The nuisance parameters are what the
 diagnosis estimates with them: the rig's calibration (``rig.fit``, e.g.
-valve.alpha, cylinder.beta, load.b) and the initial state (x_p, P_1, P_2).
+valve.alpha, cylinder.beta, load.b; for a valve-current command the spool position
+per ampere in place of valve.alpha, as the diagnosis calibrates a current record,
+:meth:`~hydrajax.workflows.diagnosis.rig.Rig.calibration_names`) and the initial
+state (x_p, P_1, P_2).
+
+A current command is designed as the spool position it asks for, x_cmd = K_i i
+with K_i = L/i_rated, and written as i = x_cmd/K_i: the plant sees x_cmd either
+way, and K_i enters the criterion as a relative gain on x_cmd (its column is
+∂y/∂ln K_i, the same at any nominal K_i).
 
 The record is predicted by the diagnosis' own fixed-step RK4
 (:func:`~hydrajax.kernel.fixed_step.simulate_fixed_step`, ``substeps`` per
@@ -37,8 +45,8 @@ from ...kernel.solver import SolverSettings
 from ...kernel.status import Status
 from ..diagnosis.effects import SYSTEM_EFFECTS
 from ..diagnosis.generator import TRUTH_SETTINGS, SumOfSines, excitation, hydraulic_frequency
-from ..diagnosis.records import DEFAULT_SIGMA
-from ..diagnosis.rig import RIG_PARAMETERS
+from ..diagnosis.records import COMMAND_COLUMNS, COMMAND_UNITS, DEFAULT_SIGMA
+from ..diagnosis.rig import CALIBRATION_PARAMETERS
 from ..diagnosis.time_series import INITIAL_STATE, MIN_SUBSTEPS
 from ..fitting import FitParameter, ParameterSet
 from . import criterion as cr
@@ -161,10 +169,13 @@ class RigObserver(eqx.Module):
         return y.reshape(-1), res.states
 
 
-def rig_observer(rig, effects, strengths, ts, substeps: int, sigma=None) -> RigObserver:
+def rig_observer(rig, effects, strengths, ts, substeps: int, sigma=None,
+                 command: str = "xv") -> RigObserver:
     """The :class:`RigObserver` of ``rig`` for the candidate ``effects`` at ``strengths``
     (:func:`strength_table`), sample times ``ts`` [s], noise ``sigma``
-    (``{"x_p": m, "P_1": Pa, "P_2": Pa}``, default 1 µm, 20 kPa)."""
+    (``{"x_p": m, "P_1": Pa, "P_2": Pa}``, default 1 µm, 20 kPa); ``command``: the
+    record's command column, which sets the calibration's parameters (module doc).
+    The excitation is the spool command [m] in either case."""
     sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
     table = strength_table(rig, effects, strengths)
     plant = rig.plant(SumOfSines(jnp.zeros(1), jnp.ones(1), jnp.zeros(1)))
@@ -184,12 +195,15 @@ def rig_observer(rig, effects, strengths, ts, substeps: int, sigma=None) -> RigO
         base.append(off + s)
         scale.append(s)
         units.append(p.unit)
-    probe = ParameterSet.resolve(plant, [FitParameter(n, RIG_PARAMETERS[n][0]) for n in rig.fit])
-    for n, v in zip(rig.fit, probe.read(plant)):
-        params.append(FitParameter(n, RIG_PARAMETERS[n][0]))
+    calibration = rig.calibration_names(command)
+    probe = ParameterSet.resolve(plant, [FitParameter(n, CALIBRATION_PARAMETERS[n][0])
+                                         for n in calibration])
+    for n, v in zip(calibration, probe.read(plant)):
+        params.append(FitParameter(n, CALIBRATION_PARAMETERS[n][0]))
         base.append(v)
         scale.append(v if v > 0 else {"load.b": 100.0 * rig.m, "load.k": 1e3}.get(n, 1.0))
-        units.append(RIG_PARAMETERS[n][1])
+        # the gain of a current command acts on a spool-position excitation here: relative
+        units.append("1" if n == "valve.current_gain" else CALIBRATION_PARAMETERS[n][1])
     init = ParameterSet.resolve(plant, [FitParameter(f"initial.{k}", INITIAL_STATE[k][0])
                                         for k in ("x_p", "P_1", "P_2")])
     for (k, (path, unit)), v in zip(((k, INITIAL_STATE[k]) for k in ("x_p", "P_1", "P_2")),
@@ -262,6 +276,9 @@ class Design:
             predicted record respects the limits (1 if it already did).
         substeps: RK4 steps per sample of the criterion's simulation.
         seconds: wall time of the design [s].
+        command_column: the command a rig plays, ``"xv"`` (spool position [m]) or
+            ``"i"`` (valve current [A]); command_gain: spool position per unit of it
+            [m/m or m/A] (:meth:`~hydrajax.workflows.diagnosis.rig.Rig.command_gain`).
     """
 
     rig: object
@@ -285,6 +302,8 @@ class Design:
     amplitude_factor: float
     substeps: int
     seconds: float
+    command_column: str = "xv"
+    command_gain: float = 1.0
 
     def command(self, rate: float | None = None):
         """(t [s], x_v [m]) of the designed command sampled at ``rate`` [Hz] (default:
@@ -292,6 +311,12 @@ class Design:
         rate = self.rate if rate is None else rate
         t = np.arange(int(round(self.duration * rate))) / rate
         return t, np.asarray(eqx.filter_vmap(self.signal)(jnp.asarray(t)))
+
+    def command_samples(self, rate: float | None = None):
+        """(t [s], command) to play: :meth:`command` in the unit of
+        :attr:`command_column` (x_v [m], or the valve current x_v/K_i [A])."""
+        t, xv = self.command(rate)
+        return t, xv / self.command_gain
 
     def playback_error(self, oversampling: int = 8) -> float:
         """max |s(t) − x_v(t)| [m] over the record, s the natural cubic spline through the
@@ -309,6 +334,8 @@ class Design:
         return {
             "effects": list(self.effects), "strengths": self.strengths,
             "duration": self.duration, "rate": self.rate, "samples": int(self.ts.size),
+            "command": {"column": self.command_column, "unit": COMMAND_UNITS[self.command_column],
+                        "spool_position_per_unit": self.command_gain},
             "criterion": {"name": "D-optimal: log det S / n_e, S the effects' Fisher "
                                   "information (in units of the assumed strengths) after "
                                   "the baseline calibration and the initial state are "
@@ -337,7 +364,8 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
                       f_min: float | None = None, f_max: float | None = None, sigma=None,
                       substeps: int | None = None, rtol: float = RTOL, atol: float = ATOL,
                       max_steps: int = MAX_STEPS, autodiff_mode: str = "fwd",
-                      check_settings: SolverSettings = TRUTH_SETTINGS, log=None) -> Design:
+                      check_settings: SolverSettings = TRUTH_SETTINGS, command: str = "xv",
+                      log=None) -> Design:
     """The multisine (:mod:`.excitation`) that maximises the D-optimal criterion
     (:mod:`.criterion`) for the candidate ``effects`` on ``rig`` within ``limits``.
 
@@ -355,11 +383,18 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
         rtol, atol, max_steps: BFGS settings (:func:`.criterion.optimise`).
         autodiff_mode: ``"fwd"`` or ``"bwd"`` for the criterion's gradient.
         check_settings: the adaptive solve checking the limits.
+        command: what the rig plays, ``"xv"`` (spool position) or ``"i"`` (valve
+            current, which needs ``rig.rated_current``); the limits and the
+            excitation are in spool position either way (module doc).
         log: ``print``-like callable for progress lines, or ``None``.
     """
     t_start = time.perf_counter()
     say = log or (lambda *a: None)
     effects = _check_effects(effects)
+    if command not in COMMAND_COLUMNS:
+        raise ParameterError(f"design_excitation(command={command!r}): expected one of "
+                             f"{list(COMMAND_COLUMNS)}")
+    gain = rig.command_gain(command)
     for name, v, unit in (("duration", duration, "s"), ("rate", rate, "Hz")):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise ParameterError(f"design_excitation({name}={v!r}): expected a number > 0 [{unit}]")
@@ -381,7 +416,7 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
     grid = MultisineGrid(frequency_grid(f_min, f_max, n_frequencies),
                          rig.L / n_frequencies, padding=width - n_frequencies)
     bounds = limits.bounds(rig, f_max)
-    obs = rig_observer(rig, effects, strengths, ts, substeps, sigma)
+    obs = rig_observer(rig, effects, strengths, ts, substeps, sigma, command)
     u0 = jnp.zeros(len(obs.names))
 
     def pen(x, signal, states):
@@ -428,7 +463,7 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
                   {"result": opt.result, "steps": opt.steps, "criterion": opt.criterion,
                    "penalty": opt.penalty, "autodiff_mode": autodiff_mode, "rtol": rtol,
                    "atol": atol, "max_steps": max_steps},
-                  factor, substeps, time.perf_counter() - t_start)
+                  factor, substeps, time.perf_counter() - t_start, command, float(gain))
 
 
 def assess(name, signal, obs: RigObserver, rig, bounds, duration, n_command,
