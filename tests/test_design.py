@@ -10,8 +10,11 @@
   channels added, bad input;
 * a current command's criterion equals the spool command's (the gain's
   sensitivity column is α's, scaled);
+* detection power at reduced size: the leak hidden in a record made with a
+  10-step design for the leak/spool-lag pair is named in both of two seeds, and
+  less often on the built-in multisine; the lag is named on the design too;
 * ``-m expensive``: the leak vs spool-lag pair diagnosed on records made with a
-  designed excitation, seeds counted.
+  designed excitation, ten seeds counted.
 """
 
 import csv
@@ -32,8 +35,8 @@ from hydrajax.workflows.design.excitation import (MultisineGrid, frequency_grid,
                                                   schroeder_phases)
 from hydrajax.workflows.design.limits import penalty
 from hydrajax.workflows.diagnosis.data import read_rig_file, read_time_series, write_time_series
-from hydrajax.workflows.diagnosis.generator import (TRUTH_SETTINGS, SumOfSines, hydraulic_frequency,
-                                                    truth_plant)
+from hydrajax.workflows.diagnosis.generator import (TRUTH_SETTINGS, SumOfSines, excitation,
+                                                    hydraulic_frequency, truth_plant)
 from hydrajax.workflows.diagnosis.records import TimeSeries
 
 
@@ -307,14 +310,15 @@ def pair_design():
     return d
 
 
-def named_in_seeds(design, hidden, name, seeds):
-    """Seeds (noise realisations of one record) in which the diagnosis names ``name``
-    first and ends below 1.3 × the noise floor."""
+def named_in_seeds(signal, hidden, name, seeds, duration=0.8, rate=250.0):
+    """Seeds (noise realisations of one record commanded by ``signal``) in which the
+    diagnosis names ``name`` first and ends below 1.3 × the noise floor."""
     from hydrajax.workflows.diagnosis import diagnose_time_series
     from hydrajax.workflows.diagnosis.records import DEFAULT_SIGMA
 
-    t, xv = design.command()
-    y = np.asarray(simulate(truth_plant(RIG, design.signal, hidden), jnp.asarray(t),
+    t = np.arange(int(round(duration * rate))) / rate
+    xv = np.asarray(jax.vmap(signal)(jnp.asarray(t)))
+    y = np.asarray(simulate(truth_plant(RIG, signal, hidden), jnp.asarray(t),
                             TRUTH_SETTINGS).states)
     hits = 0
     for seed in seeds:
@@ -327,10 +331,38 @@ def named_in_seeds(design, hidden, name, seeds):
     return hits
 
 
+@pytest.fixture(scope="module")
+def pair_design_ten_steps():
+    """The pair's design stopped after 10 optimiser steps (criterion 10.99 against
+    11.31 after 100 and the multisine's 5.63, measured 2026-12-21): the default
+    suite's reduced size."""
+    d = rd.design_excitation(RIG, PAIR, 0.8, 250.0, strengths=PAIR_STRENGTHS, max_steps=10)
+    assert d.assessments["designed"].within_limits
+    return d
+
+
+def test_designed_excitation_names_a_leak_the_multisine_misses(pair_design_ten_steps):
+    """Detection power at reduced size: the nominal leak hidden in two noise seeds of
+    the designed record and of the built-in multisine of the same length and rate
+    (candidates: the leak and the spool lag). Measured 2026-12-21: designed 2 of 2
+    (gap before 2.9–3.0, after 0.93–1.04, no alternative listed), multisine 0 of 2
+    ("none", gap 1.09–1.13); ``-m expensive`` counts ten seeds on the 100-step design.
+    The lag hidden in the designed record is named too: the design did not buy the
+    leak with the lag."""
+    design = pair_design_ten_steps
+    leak = {"cylinder_leakage": {"R_ip": 2e-12}}
+    designed = named_in_seeds(design.signal, leak, "cylinder_leakage", (0, 1))
+    multisine = named_in_seeds(excitation("multisine", RIG, 0.8, np.random.default_rng(0)),
+                               leak, "cylinder_leakage", (0, 1))
+    assert designed == 2 and multisine < designed, (designed, multisine)
+    assert named_in_seeds(design.signal, {"spool_dynamics": {"tau": 5e-3}}, "spool_dynamics",
+                          (0,)) == 1
+
+
 @pytest.mark.expensive
 def test_designed_excitation_names_the_leak_in_nine_of_ten_seeds(pair_design):
     # measured (2026-12-21): 3 of 3 seeds, R_ip 1.89-1.92e-12, no alternatives listed
-    assert named_in_seeds(pair_design, {"cylinder_leakage": {"R_ip": 2e-12}},
+    assert named_in_seeds(pair_design.signal, {"cylinder_leakage": {"R_ip": 2e-12}},
                           "cylinder_leakage", range(10)) >= 9
 
 
@@ -338,5 +370,5 @@ def test_designed_excitation_names_the_leak_in_nine_of_ten_seeds(pair_design):
 def test_designed_excitation_names_the_spool_lag_in_nine_of_ten_seeds(pair_design):
     # before the lag's refit tried further starts (spool_dynamics.LAG_STARTS): 0 of 3,
     # the fit from 1 ms slid to tau -> 0 with beta lowered (gap 10.5, the leak named)
-    assert named_in_seeds(pair_design, {"spool_dynamics": {"tau": 5e-3}},
+    assert named_in_seeds(pair_design.signal, {"spool_dynamics": {"tau": 5e-3}},
                           "spool_dynamics", range(10)) >= 9
