@@ -29,11 +29,11 @@ from .rig import (
     Rig,
 )
 from .records import (
+    CHANNEL_OF_COLUMN,
     COMMAND_COLUMNS,
     COMMAND_UNITS,
     DEFAULT_SIGMA,
     MEASURED_COLUMNS,
-    OUTPUT_CHANNELS,
     TimeSeries,
 )
 
@@ -419,9 +419,7 @@ class NoiseTable(Strict):
 
     def sigma(self) -> dict:
         """``{channel: σ}`` (channel names of :attr:`~.records.TimeSeries.channels`)."""
-        names = {"xp": "x_p", "P1": "P_1", "P2": "P_2"} | {c: v[0]
-                                                          for c, v in OUTPUT_CHANNELS.items()}
-        return {names[c]: float(v) for c, v in self.model_dump().items()}
+        return {CHANNEL_OF_COLUMN[c]: float(v) for c, v in self.model_dump().items()}
 
 
 class RigFile(Strict):

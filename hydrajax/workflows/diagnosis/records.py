@@ -39,6 +39,9 @@ CHANNEL_UNITS = ("m", "Pa", "Pa")
 OUTPUT_CHANNELS = {"Q": ("Q", "Q_1", "m^3/s"), "F": ("F", "F", "N")}
 #: Every measured column a record may carry.
 MEASURED_COLUMNS = STATE_COLUMNS_MEASURED + tuple(OUTPUT_CHANNELS)
+#: Measured column -> its channel name (``xp`` -> ``x_p``, ..., ``Q`` -> ``Q``).
+CHANNEL_OF_COLUMN = dict(zip(STATE_COLUMNS_MEASURED, CHANNELS)) | {
+    c: v[0] for c, v in OUTPUT_CHANNELS.items()}
 #: Default sensor noise: σ_x = 1 µm, σ_P = 20 kPa, σ_Q = 1e-6 m³/s (0.06 L/min),
 #: σ_F = 10 N (the rig file's ``[noise]`` table sets them per rig).
 DEFAULT_SIGMA = {"x_p": 1e-6, "P_1": 2e4, "P_2": 2e4, "Q": 1e-6, "F": 10.0}
@@ -132,7 +135,7 @@ class TimeSeries:
     @property
     def channels(self) -> tuple[str, ...]:
         """The channel names of :attr:`channel_columns` (``x_p, P_1, P_2``, ``Q``, ``F``)."""
-        return CHANNELS + tuple(OUTPUT_CHANNELS[c][0] for c in self.channel_columns[3:])
+        return tuple(CHANNEL_OF_COLUMN[c] for c in self.channel_columns)
 
     @property
     def channel_units(self) -> tuple[str, ...]:
