@@ -34,7 +34,6 @@ from .config.rig import read_rig_source
 from .figures.design import design_figure
 
 
-
 def register(subparsers) -> None:
     doc = __doc__.split("\n\n")
     p = subparsers.add_parser("design", help="design the excitation of a diagnosis test",
