@@ -277,8 +277,7 @@ class Design:
         substeps: RK4 steps per sample of the criterion's simulation.
         seconds: wall time of the design [s].
         command_column: the command a rig plays, ``"xv"`` (spool position [m]) or
-            ``"i"`` (valve current [A]); command_gain: spool position per unit of it
-            [m/m or m/A] (:meth:`~hydrajax.workflows.diagnosis.rig.Rig.command_gain`).
+            ``"i"`` (valve current [A]).
     """
 
     rig: object
@@ -303,7 +302,12 @@ class Design:
     substeps: int
     seconds: float
     command_column: str = "xv"
-    command_gain: float = 1.0
+
+    @property
+    def command_gain(self) -> float:
+        """Spool position per unit of the command [m/m or m/A]
+        (:meth:`~hydrajax.workflows.diagnosis.rig.Rig.command_gain`)."""
+        return float(self.rig.command_gain(self.command_column))
 
     def command(self, rate: float | None = None):
         """(t [s], x_v [m]) of the designed command sampled at ``rate`` [Hz] (default:
@@ -394,7 +398,7 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
     if command not in COMMAND_COLUMNS:
         raise ParameterError(f"design_excitation(command={command!r}): expected one of "
                              f"{list(COMMAND_COLUMNS)}")
-    gain = rig.command_gain(command)
+    rig.command_gain(command)  # a current command needs the rated current
     for name, v, unit in (("duration", duration, "s"), ("rate", rate, "Hz")):
         if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise ParameterError(f"design_excitation({name}={v!r}): expected a number > 0 [{unit}]")
@@ -463,7 +467,7 @@ def design_excitation(rig, effects, duration: float, rate: float, *, strengths=N
                   {"result": opt.result, "steps": opt.steps, "criterion": opt.criterion,
                    "penalty": opt.penalty, "autodiff_mode": autodiff_mode, "rtol": rtol,
                    "atol": atol, "max_steps": max_steps},
-                  factor, substeps, time.perf_counter() - t_start, command, float(gain))
+                  factor, substeps, time.perf_counter() - t_start, command)
 
 
 def assess(name, signal, obs: RigObserver, rig, bounds, duration, n_command,
