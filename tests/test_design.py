@@ -5,7 +5,7 @@
 * a known optimum: the time constant τ of y' = (u − y)/τ under a unit sine is best
   measured at ω = 1/τ (closed form), found by the same criterion and optimiser code;
 * the CLI (one small design of a valve-current command, shared by the tests
-  below): the files, the limits checked on an independent simulation of the
+  below): the files, the limits checked on an adaptive simulation of the
   written command, ``command.csv`` read by the diagnosis' record reader with noisy
   channels added, bad input;
 * a current command's criterion equals the spool command's (the gain's
