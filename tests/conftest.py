@@ -1,4 +1,5 @@
 import os
+import shutil
 import tempfile
 
 import jax
@@ -13,7 +14,8 @@ from hydrajax.kernel import program_cache  # noqa: E402
 
 # Commands run by the tests (in this process or in subprocesses) keep their
 # compiled programs in a folder of their own, never in the user's cache.
-os.environ[program_cache.FOLDER_VARIABLE] = tempfile.mkdtemp(prefix="hydrajax-test-cache-")
+_TEST_CACHE = tempfile.mkdtemp(prefix="hydrajax-test-cache-")
+os.environ[program_cache.FOLDER_VARIABLE] = _TEST_CACHE
 
 
 @pytest.fixture(autouse=True)
@@ -23,3 +25,8 @@ def _program_cache_off():
     yield
     if program_cache.active_folder() is not None:
         program_cache.disable()
+
+
+def pytest_unconfigure(config):
+    """Each process (an xdist worker, or the controller) removes the folder it made."""
+    shutil.rmtree(_TEST_CACHE, ignore_errors=True)
