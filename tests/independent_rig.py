@@ -144,10 +144,17 @@ def flow_and_force(u, states, hidden=None, rig=RIG):
 
 def simulate_states(kind, hidden=None, *, duration, rate, phase_seed=0, rig=RIG, between=None):
     """``(t, x_cmd, states)``: :func:`simulate` with every state (n, 5): x_p, ẋ_p, P_1,
-    P_2, x_s."""
+    P_2, x_s. ``kind`` is an excitation of :func:`command` or the command's samples
+    [m] themselves (an array with one value per sample, e.g. a designed excitation)."""
     hidden = hidden or {}
     t = np.arange(int(round(duration * rate))) / rate
-    u = command(kind, t, np.random.default_rng(1000 + phase_seed), rig)
+    if isinstance(kind, str):
+        u = command(kind, t, np.random.default_rng(1000 + phase_seed), rig)
+    else:  # the command's samples, given
+        u = np.asarray(kind, dtype=float)
+        if u.shape != t.shape:
+            raise ValueError(f"command samples: shape {u.shape}, expected {t.shape} "
+                             f"({duration} s at {rate} Hz)")
     shape = between(t, u) if between is not None else None
     y = np.array([0.0, 0.0, 0.5 * (rig["PS"] + rig["PR"]), 0.5 * (rig["PS"] + rig["PR"]), u[0]])
     out = np.empty((t.size, 5))

@@ -10,11 +10,12 @@
   channels added, bad input;
 * a current command's criterion equals the spool command's (the gain's
   sensitivity column is α's, scaled);
-* detection power at reduced size: the leak hidden in a record made with a
-  10-step design for the leak/spool-lag pair is named in both of two seeds, and
-  less often on the built-in multisine; the lag is named on the design too;
-* ``-m expensive``: the leak vs spool-lag pair diagnosed on records made with a
-  designed excitation, ten seeds counted.
+* detection power at reduced size: the leak hidden in a record of the independent
+  simulator (``independent_rig``, plain scipy) under a 10-step design for the
+  leak/spool-lag pair is named in both of two seeds, and less often under the
+  built-in multisine; the lag is named on the design too;
+* ``-m expensive``: the leak vs spool-lag pair diagnosed on the independent
+  simulator's records under the 100-step design, ten seeds counted.
 """
 
 import csv
@@ -27,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import independent_rig as ir
 from hidden_effects import RIG, RIG_TOML
 from hydrajax.faces.cli import main
 from hydrajax.kernel.simulate import simulate
@@ -311,22 +313,21 @@ def pair_design():
 
 
 def named_in_seeds(signal, hidden, name, seeds, duration=0.8, rate=250.0):
-    """Seeds (noise realisations of one record commanded by ``signal``) in which the
-    diagnosis names ``name`` first and ends below 1.3 × the noise floor."""
+    """Seeds (noise realisations of one record commanded by the samples of ``signal``)
+    in which the diagnosis names ``name`` first and ends below 1.3 × the noise floor.
+
+    The records come from ``independent_rig`` (plain scipy, no hydrajax code), which
+    plays the command linear between its samples, as a rig's output stage may; the
+    diagnosis is told so (``command_between_samples = "linear"``)."""
     from hydrajax.workflows.diagnosis import diagnose_time_series
-    from hydrajax.workflows.diagnosis.records import DEFAULT_SIGMA
 
     t = np.arange(int(round(duration * rate))) / rate
     xv = np.asarray(jax.vmap(signal)(jnp.asarray(t)))
-    y = np.asarray(simulate(truth_plant(RIG, signal, hidden), jnp.asarray(t),
-                            TRUTH_SETTINGS).states)
+    rig = dataclasses.replace(RIG, command_between_samples="linear")
     hits = 0
-    for seed in seeds:
-        rng = np.random.default_rng(seed)
-        rec = TimeSeries(t, xv, y[:, 0] + rng.normal(0, DEFAULT_SIGMA["x_p"], t.size),
-                         y[:, 2] + rng.normal(0, DEFAULT_SIGMA["P_1"], t.size),
-                         y[:, 3] + rng.normal(0, DEFAULT_SIGMA["P_2"], t.size))
-        rep = diagnose_time_series(rec, RIG, effects=PAIR)
+    for rec in ir.records(xv, hidden, seeds, duration=duration, rate=rate):
+        rep = diagnose_time_series(TimeSeries(rec["t"], rec["xv"], rec["xp"], rec["P1"],
+                                              rec["P2"]), rig, effects=PAIR)
         hits += rep["effect"] == name and rep["gap_after"] < 1.3
     return hits
 
@@ -343,12 +344,12 @@ def pair_design_ten_steps():
 
 def test_designed_excitation_names_a_leak_the_multisine_misses(pair_design_ten_steps):
     """Detection power at reduced size: the nominal leak hidden in two noise seeds of
-    the designed record and of the built-in multisine of the same length and rate
-    (candidates: the leak and the spool lag). Measured 2026-12-21: designed 2 of 2
-    (gap before 2.9–3.0, after 0.93–1.04, no alternative listed), multisine 0 of 2
-    ("none", gap 1.09–1.13); ``-m expensive`` counts ten seeds on the 100-step design.
-    The lag hidden in the designed record is named too: the design did not buy the
-    leak with the lag."""
+    the independent simulator's record under the designed command and under the
+    built-in multisine of the same length and rate (candidates: the leak and the spool
+    lag). Measured 2026-12-21: designed 2 of 2 (gap before 3.04 / 3.12, after 0.90 /
+    0.99, no alternative listed), multisine 0 of 2 ("none", gap 1.09 / 1.13); ``-m
+    expensive`` counts ten seeds on the 100-step design. The lag hidden in the designed
+    record is named too (gap 28.1 → 0.90): the design did not buy the leak with the lag."""
     design = pair_design_ten_steps
     leak = {"cylinder_leakage": {"R_ip": 2e-12}}
     designed = named_in_seeds(design.signal, leak, "cylinder_leakage", (0, 1))
