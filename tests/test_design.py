@@ -362,7 +362,8 @@ def test_designed_excitation_names_a_leak_the_multisine_misses(pair_design_ten_s
 
 @pytest.mark.expensive
 def test_designed_excitation_names_the_leak_in_nine_of_ten_seeds(pair_design):
-    # measured (2026-12-21): 3 of 3 seeds, R_ip 1.89-1.92e-12, no alternatives listed
+    # passes on the independent simulator's records (2026-12-21, both tests 280 s); on
+    # hydrajax's truth plant before: 10 of 10, R_ip 1.89-1.99e-12, no alternatives listed
     assert named_in_seeds(pair_design.signal, {"cylinder_leakage": {"R_ip": 2e-12}},
                           "cylinder_leakage", range(10)) >= 9
 
