@@ -20,25 +20,9 @@ from .simulate import SimulationResult
 from .status import Status
 
 
-@eqx.filter_jit
-def simulate_fixed_step(system: AbstractSystem, ts, substeps: int) -> SimulationResult:
-    """Integrate ``system`` from ``ts[0]`` with RK4, ``substeps`` equal steps per interval.
-
-    Never raises: ``status`` is :attr:`Status.NON_FINITE` when a state becomes
-    NaN or infinite, :attr:`Status.OUT_OF_STROKE` / ``PRESSURE_OUT_OF_RANGE``
-    when a saved state is outside the system's range (the solve does not stop
-    early), else :attr:`Status.SUCCESS`.
-
-    Args:
-        system: an assembled system (its ``initial_state`` is the state at ``ts[0]``).
-        ts: save times [s], strictly increasing, shape (n,).
-        substeps: RK4 steps per interval between save times (static, >= 1).
-    """
-    if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"simulate_fixed_step(substeps={substeps!r}): must be an integer >= 1")
-    ts = jnp.asarray(ts, float)
-    system = system.prepared()
-
+def _rk4_states(system: AbstractSystem, ts, substeps):
+    """States at ``ts`` from RK4 at ``substeps`` equal steps per interval (an int, or a
+    traced integer for a forward-only solve)."""
     def f(t, y):
         return system.vector_field(t, y)
 
@@ -59,7 +43,28 @@ def simulate_fixed_step(system: AbstractSystem, ts, substeps: int) -> Simulation
 
     y0 = system.initial_state()
     _, ys = jax.lax.scan(interval, y0, (ts[:-1], ts[1:]))
-    ys = jnp.concatenate([y0[None, :], ys], axis=0)
+    return jnp.concatenate([y0[None, :], ys], axis=0)
+
+
+@eqx.filter_jit
+def simulate_fixed_step(system: AbstractSystem, ts, substeps: int) -> SimulationResult:
+    """Integrate ``system`` from ``ts[0]`` with RK4, ``substeps`` equal steps per interval.
+
+    Never raises: ``status`` is :attr:`Status.NON_FINITE` when a state becomes
+    NaN or infinite, :attr:`Status.OUT_OF_STROKE` / ``PRESSURE_OUT_OF_RANGE``
+    when a saved state is outside the system's range (the solve does not stop
+    early), else :attr:`Status.SUCCESS`.
+
+    Args:
+        system: an assembled system (its ``initial_state`` is the state at ``ts[0]``).
+        ts: save times [s], strictly increasing, shape (n,).
+        substeps: RK4 steps per interval between save times (static, >= 1).
+    """
+    if not (isinstance(substeps, int) and substeps >= 1):
+        raise ValueError(f"simulate_fixed_step(substeps={substeps!r}): must be an integer >= 1")
+    ts = jnp.asarray(ts, float)
+    system = system.prepared()
+    ys = _rk4_states(system, ts, substeps)
     outputs = jax.vmap(system.outputs)(ts, ys)
     status = jnp.asarray(Status.SUCCESS, jnp.int32)
     pressure = jnp.any(jax.vmap(lambda y: system.pressure_out_of_range(y, 0.0))(ys))
@@ -70,3 +75,13 @@ def simulate_fixed_step(system: AbstractSystem, ts, substeps: int) -> Simulation
     steps = jnp.asarray(substeps * (ts.shape[0] - 1))
     return SimulationResult(ts=ts, states=ys, outputs=outputs, status=status, num_steps=steps,
                             num_accepted_steps=steps, t_final=ts[-1], final_state=ys[-1])
+
+
+@eqx.filter_jit
+def fixed_step_states(system: AbstractSystem, ts, substeps):
+    """The states of :func:`simulate_fixed_step` alone, with ``substeps`` a traced
+    integer (an array, >= 1): one compiled program serves every step count, e.g.
+    to measure how the prediction changes with it. Forward evaluation only (no
+    reverse-mode derivative through the loop's variable trip count)."""
+    return _rk4_states(system.prepared(), jnp.asarray(ts, float),
+                       jnp.asarray(substeps, jnp.int32))
