@@ -101,7 +101,7 @@ def test_cli_diagnose_then_predict_reproduces_the_gap(tmp_path):
                  "coulomb_friction,cylinder_leakage", "--no-figures"]) == 0
     doc = json.loads((out / "diagnosis.json").read_text())
     assert doc["effect"] == "coulomb_friction" and doc["gap_after"] < 1.3
-    assert doc["substeps"] == 8 and not doc["warnings"]
+    assert doc["substeps"] == doc["substep_check"]["substeps"] and not doc["warnings"]
     assert max(doc["integration_error"]["final"].values()) < 0.25  # sigma
     held = heldout_mask(data.t.size, 0.3)
 

@@ -41,8 +41,8 @@ REPORT_KEYS = ("effect", "effects", "pruned", "ranking", "gap_before", "gap_afte
                "gap_train_before", "gap_train_after", "channel_gap_before", "channel_gap_after",
                "where", "parameters", "baseline_parameters", "suspects", "alternatives",
                "score_level", "bic_threshold", "noise_floor_gap", "at_noise_floor", "substeps",
-               "segments", "integration_error", "warnings", "dropped_rows", "clipped", "robust",
-               "identifiability", "measured", "command", "holdout_curve", "rate")
+               "substep_check", "segments", "integration_error", "warnings", "dropped_rows",
+               "clipped", "robust", "identifiability", "measured", "command", "holdout_curve", "rate")
 
 
 def register(subparsers) -> None:
@@ -71,8 +71,10 @@ def register(subparsers) -> None:
                    help="bench folder: curve (file stem) held out whole for confirmation "
                         "(default: the extra sweep with the most rows; 'none': no curve)")
     p.add_argument("--substeps", type=int, default=None, metavar="N",
-                   help="time-series CSV: RK4 steps per sample interval in the fits (default "
-                        "8; more for a coarse sampling of a fast rig)")
+                   help="time-series record: RK4 steps per sample interval in the fits (default: "
+                        "the fewest that keep the baseline and each candidate within 0.25 sigma "
+                        "of the exact solution, by step halving; rerun at more when the fitted "
+                        "models are not)")
     p.add_argument("--segment-length", type=int, default=None, metavar="N",
                    help="time-series CSV: samples per multiple-shooting segment (default 4000; "
                         "at most 16 segments; a value >= the record's rows fits it by single "

@@ -19,7 +19,7 @@ way, and K_i enters the criterion as a relative gain on x_cmd (its column is
 
 The record is predicted by the diagnosis' own fixed-step RK4
 (:func:`~hydrajax.kernel.fixed_step.simulate_fixed_step`, ``substeps`` per
-sample as :func:`~hydrajax.workflows.diagnosis.time_series.default_substeps`)
+sample, :func:`default_substeps`)
 with every candidate at its assumed strength (the local design point); the
 observations are x_p/σ_x, P_1/σ_P, P_2/σ_P at the samples. The limits
 (:mod:`.limits`) are penalised on that prediction and checked afterwards on an
@@ -47,7 +47,7 @@ from ..diagnosis.effects import SYSTEM_EFFECTS
 from ..diagnosis.generator import TRUTH_SETTINGS, SumOfSines, excitation, hydraulic_frequency
 from ..diagnosis.records import COMMAND_COLUMNS, COMMAND_UNITS, DEFAULT_SIGMA
 from ..diagnosis.rig import CALIBRATION_PARAMETERS
-from ..diagnosis.time_series import INITIAL_STATE, MIN_SUBSTEPS
+from ..diagnosis.time_series import INITIAL_STATE
 from ..fitting import FitParameter, ParameterSet
 from . import criterion as cr
 from .excitation import MultisineGrid, frequency_grid, padded, schroeder_phases
@@ -69,9 +69,16 @@ SCALE_STEP, SCALE_TRIES = 0.9, 13
 RTOL, ATOL, MAX_STEPS = 1e-4, 1e-4, 100
 
 
+#: Fewest RK4 steps per sample of the criterion's simulation. A designed command is
+#: not known before it is designed, so the diagnosis' measured choice
+#: (:func:`~hydrajax.workflows.diagnosis.time_series.chosen_substeps`) cannot be
+#: made first; 8 is what that choice gives on the 250 Hz multisine and the 800 Hz
+#: resonance records of the test rig with friction at 200 N.
+MIN_SUBSTEPS = 8
+
+
 def default_substeps(rate: float, rig) -> int:
-    """RK4 steps per sample as the diagnosis takes them: at least
-    :data:`~hydrajax.workflows.diagnosis.time_series.MIN_SUBSTEPS`, more when
+    """RK4 steps per sample of the criterion: at least :data:`MIN_SUBSTEPS`, more when
     ω_h/rate > 0.5."""
     return max(MIN_SUBSTEPS, math.ceil(2 * math.pi * hydraulic_frequency(rig) / rate / 0.5))
 

@@ -20,10 +20,11 @@ from ..._checks import ParameterError
 from ...components.inputs.base import AbstractSignal
 from ...components.inputs.cubic_spline import CubicSplineSignal
 from ...components.inputs.piecewise_linear import PiecewiseLinearSignal
-from ...kernel.fixed_step import simulate_fixed_step
+from ...kernel.fixed_step import fixed_step_states, simulate_fixed_step
 from ...kernel.simulate import simulate
 from ...kernel.solver import SolverSettings
 from ..fitting import Channel, FitParameter
+from ..fitting.solve import floats_as_arrays
 from .rig import COMMAND_BETWEEN_SAMPLES
 
 #: The channels read from the plant's state, always in a record's channel (NaN and
@@ -197,6 +198,39 @@ def integration_error(model, data: TimeSeries, substeps: int, sigma=None) -> dic
     exact = np.asarray(ref.states)[:, STATE_COLUMNS]
     err = np.max(np.abs(fixed - exact), axis=0) / np.asarray([sigma[c] for c in CHANNELS])
     return {c: float(e) if np.isfinite(e) else float("inf") for c, e in zip(CHANNELS, err)}
+
+
+def step_halving_error(plant, pset, values, data: TimeSeries, substeps: int,
+                       sigma=None) -> np.ndarray:
+    """Estimated max |RK4 at ``substeps`` − exact| / σ per model and channel.
+
+    The models are ``plant`` with each row of ``values`` written by ``pset`` (a
+    :class:`~hydrajax.workflows.fitting.ParameterSet`; ``None`` and one empty row:
+    ``plant`` itself). The estimate is Richardson's: RK4's global error falls as
+    h⁴, so that of ``substeps`` steps per sample is |y_s − y_2s| · 16/15. On the
+    test rig's records it agrees with :func:`integration_error` to a few per cent
+    (``benchmarks/NOTES.md``) at a small part of its cost, in one compiled program
+    for every step count (:func:`~hydrajax.kernel.fixed_step.fixed_step_states`).
+    Shape (models, channels x_p, P_1, P_2); ``inf`` where a solve is not finite."""
+    sigma = dict(DEFAULT_SIGMA if sigma is None else sigma)
+    scale = jnp.asarray([sigma[c] for c in CHANNELS])
+    err = np.asarray(_step_halving(floats_as_arrays(plant), pset, jnp.asarray(values, float),
+                                   jnp.asarray(data.t - data.t[0]), jnp.asarray(substeps),
+                                   scale))
+    return np.where(np.isfinite(err), err, np.inf)
+
+
+@eqx.filter_jit
+def _step_halving(plant, pset, values, ts, substeps, scale):
+    cols = jnp.asarray(STATE_COLUMNS)
+
+    def one(theta):
+        model = plant if pset is None else pset.insert(plant, theta)
+        coarse = fixed_step_states(model, ts, substeps)[:, cols]
+        fine = fixed_step_states(model, ts, 2 * substeps)[:, cols]
+        return jnp.max(jnp.abs(coarse - fine), axis=0) / scale * (16 / 15)
+
+    return jax.vmap(one)(values)
 
 
 def heldout_mask(n: int, fraction: float) -> np.ndarray:

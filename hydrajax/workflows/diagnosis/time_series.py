@@ -25,6 +25,7 @@ from .records import (
     SEGMENT_LENGTH,
     data_segment_states,
     integration_error,
+    step_halving_error,
     segment_parameters,
     segment_starts,
     time_series_channel,
@@ -32,11 +33,18 @@ from .records import (
 )
 from .workflow import HUBER_THRESHOLD, diagnose
 
-#: Fewest RK4 steps per sample interval. On the test rig (f_h = 95 Hz) 8 steps
-#: keep the fixed-step prediction within 0.1 σ of a tight adaptive solve for
-#: every effect of the library, on the 250 Hz multisine and the 800 Hz
-#: resonance excitation alike (Coulomb friction, the least smooth, sets it).
-MIN_SUBSTEPS = 8
+#: RK4 steps per sample interval that the automatic choice tries, in this order,
+#: from the stability floor (:func:`stable_substeps`) up (:func:`chosen_substeps`).
+#: Powers of two: the step count is static in the compiled fits, so that few
+#: counts let the records of a rig share programs (on the 250 Hz test records the
+#: floor is 5 and the choice 8, the former fixed default). A traced count would
+#: share one program, but a warm diagnosis of the 250 Hz record at 8 steps took
+#: 16.1 s with it against 10.0 s (``benchmarks/NOTES.md``).
+SUBSTEP_LADDER = (1, 2, 4, 8, 16, 32, 64)
+#: Strength of each candidate in the step-count check, in its typical scales (4:
+#: the detection benchmarks' Coulomb friction, 200 N = 4 % of the test rig's stall
+#: force, the strength whose velocity layer needs the most steps).
+CHECK_STRENGTH = 4.0
 #: The report warns when a model's integration error exceeds this (in σ) and
 #: :data:`INTEGRATION_SHARE` of that model's held-out gap.
 INTEGRATION_TOLERANCE = 0.25
@@ -126,15 +134,74 @@ def start_plant(rig, data, segment_length: int = SEGMENT_LENGTH):
     return plant
 
 
-def default_substeps(data, rig) -> int:
-    """RK4 steps per sample: :data:`MIN_SUBSTEPS`, more when ω_h h would exceed 0.5.
+def stable_substeps(data, rig) -> int:
+    """Fewest RK4 steps per sample that keep ω_h h ≤ 0.5.
 
     ω_h is the rig's hydraulic natural frequency at mid-stroke and h the step;
     RK4 is stable to ω h ≈ 2.8 on an undamped mode, and at 0.5 its phase
     error per step, (ω h)⁵/120, is 3e-4 rad."""
     dt = float(np.max(np.diff(data.t))) if data.t.size > 1 else 0.0
     omega = 2 * math.pi * hydraulic_frequency(rig)
-    return max(MIN_SUBSTEPS, math.ceil(omega * dt / 0.5))
+    return max(1, math.ceil(omega * dt / 0.5))
+
+
+def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
+    """RK4 steps per sample for the fits, from the measured integration error.
+
+    The first step count of :data:`SUBSTEP_LADDER` (from :func:`stable_substeps`)
+    at which the start ``plant`` and each of ``effects`` switched on alone, every
+    parameter at its off value plus :data:`CHECK_STRENGTH` typical scales (a shape
+    parameter at its start value), within its bounds, and in the form its refit
+    integrates (``Effect.refit_variant``: the spool lag as a state), predict the record within
+    :data:`INTEGRATION_TOLERANCE` σ of the exact solution on every channel
+    (estimated by step halving: :func:`~.records.step_halving_error`). The last
+    of the ladder when none does (the report's check then tells).
+
+    Returns the step count and the check: ``{"substeps", "tolerance", "strength",
+    "tried": {steps: worst σ}, "worst": {model: σ at the chosen count}}``."""
+    params = [p.fit_parameter(e.name) for e in effects for p in e.parameters]
+    pset = ParameterSet.resolve(plant, params) if params else None
+    off = pset.read(plant) if params else np.zeros(0)
+    # the models the fits integrate: an effect with a refit variant (the spool lag
+    # as a state) is refitted, and so checked, in that form, on its own
+    names, rows, batches, j = ["baseline"], [off], [], 0
+    for e in effects:
+        values = []
+        for p in e.parameters:
+            v = p.off + CHECK_STRENGTH * p.typical if p.score else p.start
+            lo = -np.inf if p.lower is None else p.lower
+            hi = np.inf if p.upper is None else p.upper
+            values.append(min(max(v, lo), hi))
+        if e.refit_variant is None:
+            row = off.copy()
+            row[j:j + len(values)] = values
+            names.insert(len(rows), e.name)
+            rows.append(row)
+        else:
+            batches.append((e.refit_variant(e.with_values(plant, values)), None,
+                            np.zeros((1, 0))))
+            names.append(e.name)
+        j += len(values)
+    batches.insert(0, (plant, pset, np.stack(rows)))
+    n, tried, worst = _fewest_substeps(batches, data, sigma, stable_substeps(data, rig))
+    return n, {"substeps": n, "tolerance": INTEGRATION_TOLERANCE, "strength": CHECK_STRENGTH,
+               "tried": tried, "worst": dict(zip(names, map(float, worst)))}
+
+
+def _fewest_substeps(batches, data, sigma, floor):
+    """The first count of :data:`SUBSTEP_LADDER` from ``floor`` whose step-halving
+    error is within :data:`INTEGRATION_TOLERANCE` for every model (else the last),
+    the worst error per count tried, and the worst per model at the count.
+    ``batches``: ``(plant, pset, values)`` of :func:`~.records.step_halving_error`."""
+    ladder = [n for n in SUBSTEP_LADDER if n >= floor] or [floor]
+    tried = {}
+    for n in ladder:
+        worst = np.concatenate([np.max(step_halving_error(m, ps, v, data, n, sigma), axis=1)
+                                for m, ps, v in batches])
+        tried[n] = float(np.max(worst))
+        if tried[n] <= INTEGRATION_TOLERANCE:
+            break
+    return n, tried, worst
 
 
 def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fraction=0.3,
@@ -150,7 +217,9 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
             20 kPa, 1e-6 m³/s, 10 N).
         heldout_fraction: the last part of the record used only to confirm a choice.
         substeps: RK4 steps per sample interval of every simulation in the fits
-            (default :func:`default_substeps`). The report's ``integration_error``
+            (default: :func:`chosen_substeps`; when the fitted models' integration
+            error then fails the check below, the diagnosis is rerun at the count
+            their own step halving asks for). The report's ``integration_error``
             compares the baseline and final predictions with a tight adaptive
             solve (max over samples, in σ); above ``INTEGRATION_TOLERANCE`` and
             ``INTEGRATION_SHARE`` of the model's gap a line in ``warnings`` asks
@@ -168,15 +237,43 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
             report's ``robust`` lists them per channel.
 
     Returns the report of :func:`hydrajax.workflows.diagnosis.workflow.diagnose`
-    plus ``prediction`` callables for plotting."""
+    plus ``prediction`` callables for plotting, ``substeps`` and, when they were
+    chosen here, ``substep_check`` (:func:`chosen_substeps`, with ``rerun_from``
+    when the first diagnosis was rerun at more steps)."""
     sigma = {**DEFAULT_SIGMA, **(sigma or {})}
     plant = start_plant(rig, data, segment_length)
-    substeps = default_substeps(data, rig) if substeps is None else substeps
+    cands = system_effects(rig, effects)
+    say = log or (lambda *a: None)
+    args = (data, rig, plant, cands, sigma, heldout_fraction, segment_length, fit_settings,
+            refit_top, max_effects, robust, log)
+    if substeps is not None:
+        return _diagnose_at(substeps, *args)
+    substeps, check = chosen_substeps(plant, data, rig, cands, sigma)
+    say(f"RK4 steps per sample: {substeps} (step halving: up to "
+        f"{check['tried'][substeps]:.2g} sigma from the exact solution with each candidate "
+        f"at {CHECK_STRENGTH:g} typical scales)")
+    rep = _diagnose_at(substeps, *args)
+    if rep["integration_warnings"]:
+        # a fitted model is less smooth than the check's (e.g. a stronger friction):
+        # rerun at the count that the fitted models' own step halving asks for
+        fitted = [rep["models"][k] for k in ("baseline", "final")]
+        more, _, _ = _fewest_substeps([(m, None, np.zeros((1, 0))) for m in fitted], data,
+                                      sigma, substeps + 1)
+        say(f"the fits at {substeps} RK4 steps per sample are not accurate enough "
+            f"({rep['integration_warnings'][0]}); rerunning at {more}, what the fitted "
+            "models' step halving asks for")
+        check["rerun_from"] = substeps
+        rep = _diagnose_at(more, *args)
+    rep["substep_check"] = check
+    return rep
+
+
+def _diagnose_at(substeps, data, rig, plant, cands, sigma, heldout_fraction, segment_length,
+                 fit_settings, refit_top, max_effects, robust, log):
     channel, held = time_series_channel(data, substeps, sigma, heldout_fraction,
                                         segment_length)
     # the samples' and the continuity rows' residuals (masked samples have weight 0)
     n_train = int(np.sum(~held & (np.asarray(channel.weight) > 0)))
-    cands = system_effects(rig, effects)
     n = data.t.size
     valid = data.valid()
 
@@ -204,16 +301,17 @@ def diagnose_time_series(data, rig, *, effects=None, sigma=None, heldout_fractio
     rep["segments"] = int(held.shape[0] - n + 1)
     rep["integration_error"] = {k: integration_error(m, data, substeps, sigma)
                                 for k, m in rep["models"].items()}
-    rep.setdefault("warnings", [])
+    rep["integration_warnings"] = []
     for k, gap in (("baseline", rep["gap_before"]), ("final", rep["gap_after"])):
         worst = max(rep["integration_error"][k].values())
         if not worst <= max(INTEGRATION_TOLERANCE, INTEGRATION_SHARE * gap):
             distance = (f"is up to {worst:.3g} sigma from" if np.isfinite(worst) else
                         "diverged (non-finite values) where it should follow")
-            rep["warnings"].append(
+            rep["integration_warnings"].append(
                 f"the {k} model's fixed-step prediction {distance} a tight adaptive solve "
                 f"(held-out gap {gap:.3g} sigma, substeps = {substeps}): rerun with more "
                 "substeps")
+    rep.setdefault("warnings", []).extend(rep["integration_warnings"])
     return rep
 
 

@@ -397,7 +397,7 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
 _fit_jit = eqx.filter_jit(_fit_core)
 
 
-def _arrays(tree):
+def floats_as_arrays(tree):
     """Python-float leaves as arrays, so that new values do not recompile."""
     return jax.tree.map(lambda v: jnp.asarray(v, float) if isinstance(v, float) else v, tree)
 
@@ -435,7 +435,7 @@ def _prepare(model, parameters, channels, initial, free=None):
         free = jnp.asarray(free)
     else:
         pset.check_inside(theta0)
-    return pset, _arrays(channels), jnp.asarray(theta0), free
+    return pset, floats_as_arrays(channels), jnp.asarray(theta0), free
 
 
 def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, settings: FitSettings,
@@ -465,7 +465,7 @@ def fit(model, parameters: Sequence[FitParameter] | ParameterSet, channels, sett
     if theta0.ndim != 1 or (free is not None and free.ndim != 1):
         raise ParameterError("fit: initial and free must have shape (p,); use fit_many for "
                              "several starts")
-    return _fit_jit(_arrays(model), pset, channels, settings.compiled(), theta0, diagnostics,
+    return _fit_jit(floats_as_arrays(model), pset, channels, settings.compiled(), theta0, diagnostics,
                     free)
 
 
@@ -547,7 +547,7 @@ def fit_many(model, parameters, channels, settings: FitSettings, *, starts=None,
     if free is not None and free.ndim > 2:
         raise ParameterError(f"fit_many: free must have shape ({len(pset)},) or (b, "
                              f"{len(pset)}), got {free.shape}")
-    return _fit_many_jit(_arrays(model), pset, channels, settings, theta0, diagnostics,
+    return _fit_many_jit(floats_as_arrays(model), pset, channels, settings, theta0, diagnostics,
                          starts is not None, batched_channels, strategy, free)
 
 
