@@ -25,9 +25,9 @@ from .records import (
     SEGMENT_LENGTH,
     data_segment_states,
     integration_error,
-    step_halving_error,
     segment_parameters,
     segment_starts,
+    step_halving_error,
     time_series_channel,
     with_segment_states,
 )
@@ -164,7 +164,7 @@ def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
     off = pset.read(plant) if params else np.zeros(0)
     # the models the fits integrate: an effect with a refit variant (the spool lag
     # as a state) is refitted, and so checked, in that form, on its own
-    names, rows, batches, j = ["baseline"], [off], [], 0
+    shared, rows, alone, variants, j = ["baseline"], [off], [], [], 0
     for e in effects:
         values = []
         for p in e.parameters:
@@ -173,19 +173,18 @@ def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
             hi = np.inf if p.upper is None else p.upper
             values.append(min(max(v, lo), hi))
         if e.refit_variant is None:
-            row = off.copy()
-            row[j:j + len(values)] = values
-            names.insert(len(rows), e.name)
-            rows.append(row)
+            shared.append(e.name)
+            rows.append(off.copy())
+            rows[-1][j:j + len(values)] = values
         else:
-            batches.append((e.refit_variant(e.with_values(plant, values)), None,
-                            np.zeros((1, 0))))
-            names.append(e.name)
+            alone.append(e.name)
+            variants.append((e.refit_variant(e.with_values(plant, values)), None,
+                             np.zeros((1, 0))))
         j += len(values)
-    batches.insert(0, (plant, pset, np.stack(rows)))
+    batches = [(plant, pset, np.stack(rows))] + variants
     n, tried, worst = _fewest_substeps(batches, data, sigma, stable_substeps(data, rig))
     return n, {"substeps": n, "tolerance": INTEGRATION_TOLERANCE, "strength": CHECK_STRENGTH,
-               "tried": tried, "worst": dict(zip(names, map(float, worst)))}
+               "tried": tried, "worst": dict(zip(shared + alone, map(float, worst)))}
 
 
 def _fewest_substeps(batches, data, sigma, floor):
