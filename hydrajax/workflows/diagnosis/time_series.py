@@ -151,7 +151,7 @@ def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
     The first step count of :data:`SUBSTEP_LADDER` (from :func:`stable_substeps`)
     at which the start ``plant`` and each of ``effects`` switched on alone, every
     parameter at its off value plus :data:`CHECK_STRENGTH` typical scales (a shape
-    parameter at its start value), within its bounds, and in the form its refit
+    parameter at its start value), inside its bounds (``EffectParameter.clip_start``), and in the form its refit
     integrates (``Effect.refit_variant``: the spool lag as a state), predict the record within
     :data:`INTEGRATION_TOLERANCE` σ of the exact solution on every channel
     (estimated by step halving: :func:`~.records.step_halving_error`). The last
@@ -166,12 +166,8 @@ def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
     # as a state) is refitted, and so checked, in that form, on its own
     shared, rows, alone, variants, j = ["baseline"], [off], [], [], 0
     for e in effects:
-        values = []
-        for p in e.parameters:
-            v = p.off + CHECK_STRENGTH * p.typical if p.score else p.start
-            lo = -np.inf if p.lower is None else p.lower
-            hi = np.inf if p.upper is None else p.upper
-            values.append(min(max(v, lo), hi))
+        values = [p.clip_start(p.off + CHECK_STRENGTH * p.typical if p.score else p.start)
+                  for p in e.parameters]
         if e.refit_variant is None:
             shared.append(e.name)
             rows.append(off.copy())
