@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from ...io.logger_files import is_logger_file
+from ..effect_search import predictions
 from ..fitting import FitParameter, FitSettings, ParameterSet
 from .data import (
     COLUMN_UNITS,
@@ -273,7 +274,7 @@ def _diagnose_at(substeps, data, rig, plant, cands, sigma, heldout_fraction, seg
     valid = data.valid()
 
     def locate(model):
-        pred = np.asarray(channel.predict(model))[:n]
+        pred = np.asarray(predictions(model, (channel,))[0])[:n]
         # a masked (clipped or not measured) sample adds no residual: its observation
         # is the prediction; the regions see the commanded spool position
         obs = np.where(valid, data.observed, pred)

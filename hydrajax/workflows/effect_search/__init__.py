@@ -16,7 +16,12 @@ One engine for every "which augmentation does the data ask for" question
 """
 
 from .effects import Effect as Effect, EffectParameter as EffectParameter
-from .evaluation import Evaluation as Evaluation, bic as bic, evaluate as evaluate
+from .evaluation import (
+    Evaluation as Evaluation,
+    bic as bic,
+    evaluate as evaluate,
+    predictions as predictions,
+)
 from .refit import (
     START_MARGIN as START_MARGIN,
     Refit as Refit,

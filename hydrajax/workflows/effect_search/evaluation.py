@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import equinox as eqx
 import numpy as np
 
 #: How the noise level enters the BIC (see :func:`bic`).
@@ -40,12 +41,13 @@ def evaluate(model, channels, masks) -> Evaluation:
     floor (residuals as large as the stated noise); with σ = 1 the gaps are rms
     errors in the data's unit. A two-dimensional channel whose name lists its
     columns separated by commas (``"x_p,P_1,P_2"``) is reported per column."""
+    channels = tuple(channels)
     chi_t = chi_h = 0.0
     n_t = n_h = 0
     per = {}
-    for c, held in zip(channels, masks):
+    for c, held, prediction in zip(channels, masks, predictions(model, channels)):
         # (prediction − observed)/σ in numpy: no compiled program per channel shape
-        z = (np.asarray(c.predict(model)) - np.asarray(c.observed)) / np.asarray(c.sigma)
+        z = (np.asarray(prediction) - np.asarray(c.observed)) / np.asarray(c.sigma)
         z = np.where(np.isfinite(z), z, 1e6)
         held = np.broadcast_to(np.asarray(held, bool), z.shape)
         train = ~held & (np.broadcast_to(np.asarray(c.weight), z.shape) > 0)
@@ -62,6 +64,14 @@ def evaluate(model, channels, masks) -> Evaluation:
             per[c.name] = float(np.sqrt(np.mean(z[held] ** 2))) if np.any(held) else float("nan")
     return Evaluation(chi_t, chi_h, n_t, n_h, math.sqrt(chi_t / max(n_t, 1)),
                       math.sqrt(chi_h / max(n_h, 1)), per)
+
+
+@eqx.filter_jit
+def predictions(model, channels):
+    """Every channel's prediction (a tuple of channels) in one compiled program per
+    model structure (run op by op, a segmented record's assembly alone compiled some
+    fifty small programs)."""
+    return [c.predict(model) for c in channels]
 
 
 def bic(chi2, n_params, n, noise="known"):

@@ -24,7 +24,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import gammaincc
+from scipy.special import gammaincc
 
 from ..fitting.parameters import ParameterSet
 

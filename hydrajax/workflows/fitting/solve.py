@@ -246,11 +246,13 @@ class FitResult(eqx.Module):
         Jacobian column is zero)."""
         idx = np.asarray(indices, int)
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        # NumPy indexing of concrete results: no compiled program per shape and index
+        take = (lambda a: a) if isinstance(self.estimates, jax.core.Tracer) else np.asarray
         for name in ("estimates", "initial", "standard_errors", "identifiable", "at_bound"):
-            fields[name] = fields[name][..., idx]
+            fields[name] = take(fields[name])[..., idx]
         for name in ("covariance", "correlation"):
-            fields[name] = fields[name][..., idx, :][..., idx]
-        fields["singular_values"] = fields["singular_values"][..., :idx.shape[0]]
+            fields[name] = take(fields[name])[..., idx, :][..., idx]
+        fields["singular_values"] = take(fields["singular_values"])[..., :idx.shape[0]]
         fields["names"] = tuple(self.names[i] for i in idx)
         fields["units"] = tuple(self.units[i] for i in idx)
         return FitResult(**fields)
@@ -314,6 +316,10 @@ def _inside(pset: ParameterSet, free, theta):
     if free is None:
         return theta
     return jnp.where(free, theta, pset.theta_from_u(jnp.zeros_like(theta)))
+
+
+#: :func:`_inside` as one compiled program (called on concrete starts before a fit).
+_inside_jit = eqx.filter_jit(_inside)
 
 
 def _diagnostics(pset, model, channels, theta, n, settings, free=None):
@@ -431,7 +437,7 @@ def _prepare(model, parameters, channels, initial, free=None):
             raise ParameterError(f"fit: free has shape {free.shape}; expected (..., "
                                  f"{len(pset)}) for parameters {list(pset.names)}")
         # a held parameter may sit anywhere, e.g. an effect held off on its bound
-        pset.check_inside(np.asarray(_inside(pset, free, jnp.asarray(theta0))))
+        pset.check_inside(np.asarray(_inside_jit(pset, free, jnp.asarray(theta0))))
         free = jnp.asarray(free)
     else:
         pset.check_inside(theta0)
