@@ -1,12 +1,16 @@
 """Section ``actuator``: wall time of ``hydrajax fit sweeps/fit_actuator.toml`` in a fresh
-process, against the same command on the code of a baseline commit (not in ``--smoke``).
+process, against the code of a baseline commit (not in ``--smoke``).
 
 The baseline is the package of :data:`BASELINE_COMMIT` (the actuator fit before its
-least-squares programs were shared across search rounds), taken from the repository's
-history with ``git archive`` into a temporary folder and run there with the same
-interpreter and data; it is skipped (and said so) where git or that commit is missing.
-Both runs write figures, as the command does by default. The new code runs twice:
-with an empty program cache (``actuator_fit_s``) and again with it warm
+least-squares programs were shared across search rounds) with that commit's
+``sweeps/fit_actuator.toml``, taken from the repository's history with ``git
+archive`` into a temporary folder and run there with the same interpreter and
+data; it is skipped (and said so) where git or that commit is missing. Today's
+configuration has candidates the baseline does not know, so the comparison is
+like for like: the baseline's configuration, run by the baseline and by today's
+code (``speedup_vs_baseline``, only when both runs succeed). Every run writes
+figures, as the command does by default. Today's configuration runs twice: with
+an empty program cache (``actuator_fit_s``) and again with it warm
 (``actuator_fit_repeat_s``).
 """
 
@@ -30,23 +34,25 @@ BASELINE_COMMIT = "04dfb8e"
 
 
 def export_baseline(folder) -> str | None:
-    """Write the ``hydrajax`` package of :data:`BASELINE_COMMIT` into ``folder`` (run the
-    baseline with ``cwd=folder``); ``None``, or why it could not."""
-    archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax | tar -x -C {folder}",
+    """Write the ``hydrajax`` package of :data:`BASELINE_COMMIT` and its
+    ``sweeps/fit_actuator.toml`` into ``folder`` (run the baseline with
+    ``cwd=folder``); ``None``, or why it could not."""
+    archive = subprocess.run(f"git archive {BASELINE_COMMIT} hydrajax sweeps/fit_actuator.toml "
+                             f"| tar -x -C {folder}",
                              shell=True, cwd=REPO, capture_output=True, text=True)
     if archive.returncode:
         return f"git archive {BASELINE_COMMIT}: {archive.stderr.strip()[-300:]}"
     return None
 
 
-def hydrajax_fit(package_root, cache, timeout=3000):
-    """``hydrajax fit sweeps/fit_actuator.toml --data DATA`` on the ``hydrajax`` package in
+def hydrajax_fit(package_root, cache, timeout=3000, config=CONFIG):
+    """``hydrajax fit CONFIG --data DATA`` on the ``hydrajax`` package in
     ``package_root``, in a fresh process run from there (``python -m`` puts the current
     folder first on the path), with the program cache in ``cache``: (rc, wall time [s],
     summary.json or {}, stderr tail)."""
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, PYTHONPATH=str(package_root), HYDRAJAX_CACHE_DIR=str(cache))
-        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(CONFIG), "--data",
+        cmd = [sys.executable, "-m", "hydrajax.faces.cli", "fit", str(config), "--data",
                str(DATA), "--out", d + "/res"]
         t0 = now()
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
@@ -82,16 +88,30 @@ def run(ctx, out):
         if problem:
             res["baseline"] = {"skipped": problem}
         else:
-            brc, bwall, bsummary, berr = hydrajax_fit(d, Path(d) / "unused-cache")
+            # like for like: the baseline's own study (its configuration: fewer
+            # candidates than today's), run by the baseline and by today's code
+            old_config = Path(d) / "sweeps" / "fit_actuator.toml"
+            brc, bwall, bsummary, berr = hydrajax_fit(d, Path(d) / "unused-cache",
+                                                      config=old_config)
             res["baseline"] = {"commit": BASELINE_COMMIT, "rc": brc, "wall_s": bwall,
                                **_digest(bsummary), "stderr_tail": berr if brc else "",
                                "load": os.getloadavg()}
-            res["speedup_vs_baseline"] = bwall / wall
+            with tempfile.TemporaryDirectory() as cache:
+                nrc, nwall, nsummary, nerr = hydrajax_fit(REPO, cache, config=old_config)
+            res["baseline_config_now"] = {"rc": nrc, "wall_s": nwall, **_digest(nsummary),
+                                          "stderr_tail": nerr if nrc else "",
+                                          "load": os.getloadavg()}
+            if brc == 0 and nrc == 0:  # a failed run's wall time is not a timing
+                res["speedup_vs_baseline"] = bwall / nwall
     out["actuator_fit"] = res
     out["actuator_fit_s"] = wall
     out["actuator_fit_repeat_s"] = rwall
     base = res["baseline"]
     print(f"\n== hydrajax fit sweeps/fit_actuator.toml: rc {rc}, wall {wall:.1f} s (repeat, "
           f"cache warm: {rwall:.1f} s), effects {res['effects']}; baseline {BASELINE_COMMIT}: "
-          + (f"wall {base['wall_s']:.1f} s, effects {base['effects']}" if "wall_s" in base
+          + (f"rc {base['rc']}, wall {base['wall_s']:.1f} s, effects {base['effects']}; "
+             f"today's code on the baseline's configuration: rc "
+             f"{res['baseline_config_now']['rc']}, wall "
+             f"{res['baseline_config_now']['wall_s']:.1f} s, effects "
+             f"{res['baseline_config_now']['effects']}" if "wall_s" in base
              else base["skipped"]))
