@@ -1,6 +1,6 @@
 """The circuit layer: every element against a closed form, the assembly against
-an independent right-hand side (scipy), and the Chapter 3 plant as a circuit
-against the hand-written system."""
+independent right-hand sides (scipy, plain numpy), and the Chapter 3 plant and
+Chapter 5 loops, which are built from it."""
 
 import math
 
@@ -287,40 +287,68 @@ def test_supply_circuit_matches_an_independent_solve_ivp():
     np.testing.assert_allclose(got[:, 2], ref.y[2], rtol=1e-5, atol=1e-9)
 
 
-# -- the Chapter 3 plant as a circuit --------------------------------------------
+# -- the Chapter 3 plant, built from the circuit layer ---------------------------
 
-def _chapter3_pair(lap=1e-5):
-    valve = UnifiedProportionalValve.symmetric(2.0e-5, 1e-3, lap)
+@pytest.mark.parametrize("lap, leakage, coulomb", [(0.0, 0.0, 0.0), (-3e-5, 2e-12, 200.0),
+                                                    (1e-4, 0.0, 50.0)])
+def test_chapter3_plant_against_an_independent_right_hand_side(lap, leakage, coulomb):
+    """``ValveCylinderSystem`` (the valve and cylinder elements between two chamber
+    nodes) against the plain-numpy right-hand side of ``tests/independent_rig.py``
+    (eqs. 2.3–2.9 written out there, sharing no code with hydrajax) at random
+    states and times, in the thesis's state order, for a zero, an overlapped and an
+    underlapped valve with cross-port leakage and smoothed Coulomb friction."""
+    import independent_rig as ir
+
+    r = ir.RIG
+    sig = Sine(0.6 * r["L"], 7.0)
+    hidden = {"valve_lap": {"lap": lap}, "cylinder_leakage": {"R_ip": leakage},
+              "coulomb_friction": {"mu": coulomb}}
+    f = ir._rhs(r, ir.FRICTION_VELOCITY, hidden, lambda t: 0.6 * r["L"] * math.sin(14 * math.pi * t))
+    cyl = DoubleActingCylinder.symmetric(r["A1"], 2 * r["V10"], r["stroke"], r["beta"], leakage,
+                                         coulomb_friction=coulomb,
+                                         friction_velocity=ir.FRICTION_VELOCITY)
+    system = ValveCylinderSystem(UnifiedProportionalValve.symmetric(r["alpha"], r["L"], lap),
+                                 cyl, MassSpringDamper(r["m"], r["b"], r["k"]),
+                                 Supply(r["PS"], r["PR"]), OpenLoop(sig))
+    field = jax.jit(lambda t, y: system.vector_field(t, y))
+    rng = np.random.default_rng(7)
+    for _ in range(8):
+        y = np.array([rng.uniform(-0.09, 0.09), rng.uniform(-0.2, 0.2),
+                      rng.uniform(0.5e6, 9.5e6), rng.uniform(0.5e6, 9.5e6)])
+        t = float(rng.uniform(0.0, 0.3))
+        want = np.asarray(f(t, [*y, 0.0])[:4])
+        got = np.asarray(field(t, jnp.asarray(y)))
+        scale = np.asarray(system.state_scale())
+        # rates compared on the kernel's scaled states, relative to their size
+        np.testing.assert_allclose(got / scale, want / scale, rtol=1e-12,
+                                   atol=1e-12 * float(np.max(np.abs(want / scale))))
+
+
+def test_chapter3_plant_in_the_circuits_state_order_takes_the_same_steps():
+    """``valve_cylinder_circuit`` (states P_1, P_2, x_p, ẋ_p) and
+    ``ValveCylinderSystem`` (x_p, ẋ_p, P_1, P_2, the thesis's order) are the same
+    equations: the same accepted steps to the same states, up to rounding."""
+    from hydrajax.systems import valve_cylinder_circuit
+
+    valve = UnifiedProportionalValve.symmetric(2.0e-5, 1e-3, 1e-5)
     sig = Sine(5e-4, 5.0)
     load = MassSpringDamper(10.0)
-    ref = ValveCylinderSystem(
-        valve, DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, 1.2e9, 1e-12,
-                                              viscous_friction=100.0),
-        load, Supply(7e6), OpenLoop(sig), initial_pressures=jnp.array([3e6, 3.5e6]))
-    cyl = DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, None, 1e-12, viscous_friction=100.0)
-    fluid = Fluid(1.2e9)
-    circ = Circuit({"chamber_1": Node(fluid, 3e6), "chamber_2": Node(fluid, 3.5e6)},
-                   {"valve": DirectionalValve(("supply", "tank", "chamber_1", "chamber_2"),
-                                              valve, sig),
-                    "cylinder": CylinderActuator(("chamber_1", "chamber_2"), cyl, load)},
-                   rated_pressure=7e6,
-                   sources={"supply": PressureSource(7e6), "tank": PressureSource(0.0)})
-    return ref, circ
-
-
-def test_chapter3_plant_as_a_circuit_takes_the_same_steps_to_the_same_states():
-    ref, circ = _chapter3_pair()
+    cyl = DoubleActingCylinder.symmetric(1e-3, 4e-4, 0.2, 1.2e9, 1e-12, viscous_friction=100.0)
+    ref = ValveCylinderSystem(valve, cyl, load, Supply(7e6), OpenLoop(sig),
+                              initial_pressures=jnp.array([3e6, 3.5e6]))
+    circ = valve_cylinder_circuit(valve, cyl, load, Supply(7e6), sig,
+                                  initial_pressures=jnp.array([3e6, 3.5e6]))
     ts = jnp.linspace(0.0, 0.4, 41)
     settings = SolverSettings("tsit5", 1e-8, 1e-9, 100_000)
     a, b = simulate(ref, ts, settings), simulate(circ, ts, settings)
     perm = [circ.state_index(n) for n in ("cylinder.x_p", "cylinder.v_p", "chamber_1",
                                           "chamber_2")]
     assert int(a.num_steps) == int(b.num_steps)
-    # the same equations summed in another order: rounding, nothing more
     scale = np.asarray(ref.state_scale())
     np.testing.assert_allclose(np.asarray(b.states)[:, perm] / scale, np.asarray(a.states) / scale,
                                rtol=0, atol=1e-10)
     np.testing.assert_allclose(b.outputs["valve.Q_A"], a.outputs["Q_1"], rtol=1e-8, atol=1e-15)
+    np.testing.assert_allclose(-b.outputs["valve.Q_B"], a.outputs["Q_2"], rtol=1e-8, atol=1e-15)
 
 
 # -- structure errors -----------------------------------------------------------
@@ -355,10 +383,12 @@ def test_a_node_above_the_rated_pressure_stops_the_solve_with_a_status():
 
 
 def _loop_against_its_circuit(hand, ref, period, order, y_ranges, seed):
-    """``as_circuit(hand)``: the right-hand side at random states (``order``: the
-    circuit's names of ``hand``'s states, ``y_ranges`` their sampling ranges) and
-    the tracking error over one period; returns the circuit, the permutation and
-    both simulations."""
+    """``as_circuit(hand)`` (the controller a ``SensedController`` of the circuit,
+    reading its states by name) against ``hand`` (the controller reading the
+    plant's state vector, the spool then held at its command): the right-hand
+    side at random states (``order``: the circuit's names of ``hand``'s states,
+    ``y_ranges`` their sampling ranges) and the tracking error over one period;
+    returns the circuit, the permutation and both simulations."""
     from hydrajax.systems.circuit_plants import as_circuit
 
     circ = as_circuit(hand)
@@ -384,7 +414,7 @@ def _loop_against_its_circuit(hand, ref, period, order, y_ranges, seed):
 LOOP_STATES = ((-0.01, 0.01), (-0.05, 0.05), (3e6, 1e7), (3e6, 1e7))
 
 
-def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
+def test_chapter5_loop_with_its_controller_in_the_circuit_tracks_as_the_plant_loop():
     """The singular-perturbation loop of Chapter 5 (its plant and nominal model
     from the study's module) with the controller reading the circuit's states:
     the same right-hand side at random states, and the same tracking error over
@@ -397,7 +427,7 @@ def test_chapter5_loop_as_a_circuit_tracks_as_the_hand_written_loop():
                               LOOP_STATES, seed=1)
 
 
-def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
+def test_pid_loop_with_its_controller_in_the_circuit_carries_its_integral_as_the_plant_loop():
     """The Chapter 5 PID loop (IntegralActionSystem around ValveCylinderSystem): the
     circuit carries z = ∫(x_d − x_p) dt as the state ``valve.z``; the same
     right-hand side at random states (z included) and the same tracking error
@@ -418,7 +448,7 @@ def test_pid_loop_as_a_circuit_carries_its_integral_as_the_hand_written_loop():
 def test_chapter5_marginal_bulk_modulus_of_the_loop_as_a_circuit():
     """Section 5.5's marginal β of the singular-perturbation loop, by bisection on the
     simulated stability verdict to 1e-6: the circuit form within 1e-4 relative of the
-    hand-written loop (the circuits issue's target), and both within 0.1 % of the
+    loop closed around ``ValveCylinderSystem`` (the circuits issue's target), and both within 0.1 % of the
     Routh–Hurwitz boundary of the cancelled loop (docs/controller.md: the verdict's
     bias is 0.05 %)."""
     from hydrajax.systems.circuit_plants import as_circuit

@@ -54,9 +54,16 @@ def test_constant_volume_option():
     const = hj.DoubleActingCylinder.symmetric(AREA, VT, STROKE, BETA, constant_volume=True)
     np.testing.assert_allclose(var.chamber_volumes(0.01), [VT / 2 + AREA * 0.01, VT / 2 - AREA * 0.01])
     np.testing.assert_allclose(const.chamber_volumes(0.01), [VT / 2, VT / 2])
-    # eq. (3.6): Ṗ_1 = 2β/V_t (−A ẋ − R_ip P_L + Q_1)
-    rates = const.pressure_rates(0.01, 0.2, jnp.array([9e6, 7e6]), jnp.array([1e-4, -1e-4]))
-    assert float(rates[0]) == pytest.approx(2 * BETA / VT * (1e-4 - AREA * 0.2), rel=1e-14)
+    # eq. (3.6): Ṗ_1 = 2β/V_t (Q_1 − A ẋ − R_ip P_L), whatever x_p; with the spool
+    # at mid-travel of a zero-lap valve no land is open, so Q_1 = 0
+    valve = hj.UnifiedProportionalValve.symmetric(1e-5, L, 0.0)
+    system = hj.ValveCylinderSystem(valve, const, hj.MassSpringDamper(20.0), SUPPLY,
+                                    hj.OpenLoop(hj.Constant(0.0)))
+    p = jnp.array([9e6, 7e6])
+    for x in (-0.02, 0.01):
+        rates = system.vector_field(0.0, jnp.concatenate([jnp.array([x, 0.2]), p]))
+        assert float(rates[2]) == pytest.approx(2 * BETA / VT * (-AREA * 0.2), rel=1e-14)
+        assert float(rates[3]) == pytest.approx(2 * BETA / VT * (AREA * 0.2), rel=1e-14)
 
 
 def test_friction_regularisation():

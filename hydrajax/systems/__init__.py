@@ -8,5 +8,8 @@ from .linear import (
     hydraulic_natural_frequency as hydraulic_natural_frequency,
     velocity_transfer_function as velocity_transfer_function,
 )
-from .valve_cylinder import ValveCylinderSystem as ValveCylinderSystem
+from .valve_cylinder import (
+    ValveCylinderSystem as ValveCylinderSystem,
+    valve_cylinder_circuit as valve_cylinder_circuit,
+)
 from .varying_bulk_modulus import VaryingBulkModulusSystem as VaryingBulkModulusSystem

@@ -1,24 +1,80 @@
-"""Valve + double-acting cylinder + load, with compressible chambers (eqs. 2.4–2.9, 3.4)."""
+"""Valve + double-acting cylinder + load, with compressible chambers (eqs. 2.4–2.9, 3.4):
+the thesis plant of Fig. 3.2, built from the circuit layer."""
 
 from typing import ClassVar
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
 
 from .._checks import check
 from ..components.actuators.cylinder import DoubleActingCylinder
-from ..components.controllers.base import AbstractController
+from ..components.circuit import (
+    CylinderActuator,
+    DirectionalValve,
+    Fluid,
+    Node,
+    PressureSource,
+    SensedController,
+)
+from ..components.circuit.cylinder import VELOCITY_SCALE_RATE as VELOCITY_SCALE_RATE
+from ..components.controllers.base import AbstractController, OpenLoop
+from ..components.inputs.base import AbstractSignal
+from ..components.inputs.constant import Constant
 from ..components.loads.mass_spring_damper import MassSpringDamper
 from ..components.supply import Supply
 from ..components.valves.base import AbstractValve
 from .base import AbstractSystem
+from .circuit import Circuit
+
+#: What a thesis controller measures, as states of :func:`valve_cylinder_circuit`.
+SENSORS = ("cylinder.x_p", "cylinder.v_p", "chamber_1", "chamber_2")
 
 
-#: The velocity state is scaled by (S/2)·this rate [1/s]: a speed that crosses
-#: half the stroke in 0.1 s. With positions scaled by S/2 and pressures by P_S,
-#: a scalar atol then means the same to every state.
-VELOCITY_SCALE_RATE = 10.0
+def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
+                           load: MassSpringDamper, supply: Supply,
+                           command: AbstractSignal | AbstractController,
+                           initial_position=0.0, initial_velocity=0.0,
+                           initial_pressures=None) -> Circuit:
+    """The valve–cylinder–load plant of thesis Fig. 3.2 (eqs. 2.4–2.9, 3.4) as a
+    circuit: sources ``supply`` and ``tank``, chamber nodes ``chamber_1`` and
+    ``chamber_2`` (their volumes are the cylinder's, their fluid has the
+    cylinder's β and no cavitation floor, as in the thesis), elements
+    ``valve`` and ``cylinder``. ``command`` is the spool-position signal, or a
+    feedback controller (the Chapter 5 loop), which then reads
+    (x_p, ẋ_p, P_1, P_2) from the circuit (:data:`SENSORS`). States in the
+    circuit's order: (P_1, P_2, x_p, ẋ_p)."""
+    beta = cylinder.bulk_modulus
+    cyl = eqx.tree_at(lambda c: c.bulk_modulus, cylinder, None, is_leaf=lambda x: x is None)
+    if initial_pressures is None:
+        mid = (supply.supply_pressure + supply.return_pressure) / 2
+        p1 = p2 = mid
+    else:
+        p1, p2 = jnp.asarray(initial_pressures)[..., 0], jnp.asarray(initial_pressures)[..., 1]
+    controllers = {}
+    if isinstance(command, OpenLoop):
+        command = command.signal
+    if isinstance(command, AbstractController):
+        controllers["valve"] = SensedController(command, SENSORS)
+        command = Constant(0.0)  # replaced by the controller's output
+    fluid = Fluid(beta, vapour_pressure=-1e30)
+    return Circuit(
+        {"chamber_1": Node(fluid, p1), "chamber_2": Node(fluid, p2)},
+        {"valve": DirectionalValve(("supply", "tank", "chamber_1", "chamber_2"), valve, command),
+         "cylinder": CylinderActuator(("chamber_1", "chamber_2"), cyl, load,
+                                      initial_position=initial_position,
+                                      initial_velocity=initial_velocity)},
+        rated_pressure=supply.supply_pressure,
+        sources={"supply": PressureSource(supply.supply_pressure),
+                 "tank": PressureSource(supply.return_pressure)},
+        controllers=controllers)
+
+
+def _swap(y):
+    """(x_p, ẋ_p, P_1, P_2) ↔ (P_1, P_2, x_p, ẋ_p): the thesis's state order and
+    the circuit's (the permutation is its own inverse)."""
+    return jnp.concatenate([y[2:4], y[0:2]])
 
 
 class ValveCylinderSystem(AbstractSystem):
@@ -27,7 +83,12 @@ class ValveCylinderSystem(AbstractSystem):
         ẋ_p = v,  m v̇ = F − b v − k x_p,  F = A_1 P_1 − A_2 P_2 − F_f(v)
         (V_i/β) Ṗ_i = q_i(x_v, P) − d_i A_i v − d_i R_ip (P_1 − P_2)
 
-    with x_v from ``controller`` and q_i from ``valve``.
+    with x_v from ``controller`` and q_i from ``valve``. These are the
+    equations of :func:`valve_cylinder_circuit` (a directional valve and a
+    cylinder actuator between two chamber nodes): this class holds the
+    components, the thesis's state order and the controller's measurement
+    (x_p, ẋ_p, P_1, P_2), and evaluates the circuit with the spool held at the
+    controller's command.
 
     Attributes:
         valve, cylinder, load, supply: the components.
@@ -67,40 +128,35 @@ class ValveCylinderSystem(AbstractSystem):
     def spool_position(self, t, y):
         return self.controller.spool_position(t, y, self)
 
+    def circuit(self, spool_position=0.0) -> Circuit:
+        """The plant as a circuit with the spool held at ``spool_position`` [m]."""
+        return valve_cylinder_circuit(self.valve, self.cylinder, self.load, self.supply,
+                                      Constant(spool_position))
+
     def vector_field(self, t, y):
-        x, v, p = y[0], y[1], y[2:4]
-        xv = self.spool_position(t, y)
-        q = self.valve.chamber_inflows(xv, p, self.supply)
-        dp = self.cylinder.pressure_rates(x, v, p, q)
-        a = self.load.acceleration(x, v, self.cylinder.net_force(p, v))
-        return jnp.concatenate([jnp.stack([v, a]), dp])
+        return _swap(self.circuit(self.spool_position(t, y)).vector_field(t, _swap(y)))
 
     def state_scale(self):
-        ps = self.supply.supply_pressure
-        half = self.cylinder.stroke / 2
-        return jnp.stack([half, half * VELOCITY_SCALE_RATE, ps, ps])
+        return _swap(self.circuit().state_scale())
 
     def outputs(self, t, y):
-        v, p = y[1], y[2:4]
-        xv = self.spool_position(t, y)
-        q1, q2 = self.valve.port_flows(xv, p, self.supply)
-        return {
-            "x_v": xv,
-            "Q_1": q1,
-            "Q_2": q2,
-            "Q_L": (q1 + q2) / 2,
-            "P_L": p[0] - p[1],
-            "F": self.cylinder.net_force(p, v),
-        }
+        """x_v, the port flows Q_1 (into chamber 1) and Q_2 (out of chamber 2)
+        of eqs. (2.4)–(2.5), Q_L = (Q_1 + Q_2)/2, P_L = P_1 − P_2 and the rod
+        force F, eq. (2.9)."""
+        out = self.circuit(self.spool_position(t, y)).outputs(t, _swap(y))
+        q1, q2 = out["valve.Q_A"], -out["valve.Q_B"]
+        return {"x_v": out["valve.x_v"], "Q_1": q1, "Q_2": q2, "Q_L": (q1 + q2) / 2,
+                "P_L": out["cylinder.P_L"], "F": out["cylinder.F"]}
 
     def out_of_stroke(self, y):
         """|x_p| > S/2. Never true for a constant-volume cylinder: eqs. (3.5)–(3.6)
         idealise the piston as staying near mid-stroke, so that model has no ends."""
-        if self.cylinder.constant_volume:
-            return jnp.zeros((), bool)
-        return jnp.abs(y[0]) > self.cylinder.stroke / 2
+        return self.circuit().out_of_stroke(_swap(y))
 
     def pressure_out_of_range(self, y, margin):
+        """A chamber pressure outside [P_R − margin, P_S + margin]: the range the
+        valve's lands can hold it in (the thesis's chambers have no cavitation
+        floor, so the lower bound is the return pressure)."""
         p = y[2:4]
         return jnp.any((p < self.supply.return_pressure - margin)
                        | (p > self.supply.supply_pressure + margin))

@@ -109,15 +109,6 @@ class DoubleActingCylinder(eqx.Module):
         leak = self.leakage_coefficient * (pressures[0] - pressures[1])
         return CHAMBER_DIRECTION * (self.areas * v + leak)
 
-    def pressure_rates(self, x, v, pressures, inflows):
-        """(Ṗ_1, Ṗ_2) [Pa/s] from continuity (2.7) given valve inflows q_i [m³/s]."""
-        if self.bulk_modulus is None:
-            raise ValueError("DoubleActingCylinder(bulk_modulus=None): the chamber pressure "
-                             "rates need β [Pa]; give bulk_modulus, or use the cylinder "
-                             "in a circuit, where the chamber nodes' fluid gives it")
-        net = inflows - self.chamber_outflows(v, pressures)
-        return self.bulk_modulus / self.chamber_volumes(x) * net
-
     def hydraulic_force(self, pressures):
         """F_hyd = A_1 P_1 − A_2 P_2 [N]."""
         return jnp.sum(CHAMBER_DIRECTION * self.areas * pressures)
