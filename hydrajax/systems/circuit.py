@@ -25,7 +25,7 @@ import numpy as np
 from jaxtyping import ArrayLike
 
 from .._checks import ParameterError, _concrete
-from ..components.circuit.base import AbstractElement
+from ..components.circuit.base import AbstractElement, scalars
 from ..components.circuit.directional_valve import DirectionalValve
 from ..components.circuit.feedback import SensedController
 from ..components.inputs.constant import Constant
@@ -190,98 +190,130 @@ class Circuit(AbstractSystem):
     # -- AbstractSystem ---------------------------------------------------------
 
     def initial_state(self):
-        p0 = jnp.stack([jnp.asarray(self.nodes[n].initial_pressure, float)
-                        for n in self.node_order])
-        p_all = self._port_pressures(p0)
+        p0 = self._node_vector([self.nodes[n].initial_pressure for n in self.node_order])
+        p_vec = self._pressure_vector(p0)
         parts = [p0]
         for k, name in enumerate(self.element_order):
             parts.append(self.elements[name].initial_internal_state(
-                jnp.stack([p_all[i] for i in self.port_index[k]])))
+                _take(p_vec, self.port_index[k])))
         for ctrl in self.controllers.values():
             parts.append(jnp.zeros((len(ctrl.internal_state_names),)))
         return jnp.concatenate(parts)
 
-    def _port_pressures(self, y):
-        """The pressure of every node and source, as a list of scalars (static
-        indices: the assembly below sums per node in Python, with no scatter)."""
+    def _pressure_vector(self, y):
+        """The pressures of the nodes then the sources, as one vector."""
         n = len(self.node_order)
-        return ([y[i] for i in range(n)]
-                + [jnp.asarray(self.sources[s].pressure, float) for s in self.source_order])
-
-    def _per_node(self, contributions):
-        """Σ of per-port values for every node: ``contributions`` maps element
-        position k → values at its ports (or None); returns a list over the
-        nodes (None where nothing contributes)."""
-        n = len(self.node_order)
-        acc = [None] * n
-        for k, values in contributions.items():
-            if values is None:
-                continue
-            for j, i in enumerate(self.port_index[k]):
-                if i < n:
-                    acc[i] = values[j] if acc[i] is None else acc[i] + values[j]
-        return acc
+        if not self.source_order:
+            return y[:n]
+        return jnp.concatenate([y[:n], scalars(*(self.sources[s].pressure
+                                                 for s in self.source_order))])
 
     def node_volumes(self, y):
         """V_i of every node [m³] at state y (own volume + what the elements hold)."""
-        held = self._per_node({k: self.elements[name].port_volumes(self._element_state(y, k))
+        held = self._node_sum({k: self.elements[name].port_volumes(self._element_state(y, k))
                                for k, name in enumerate(self.element_order)})
-        own = [jnp.asarray(self.nodes[m].volume, float) for m in self.node_order]
-        return jnp.stack([o if h is None else o + h for o, h in zip(own, held)])
+        own = self._node_vector([self.nodes[m].volume for m in self.node_order])
+        return own if held is None else own + held
+
+    @staticmethod
+    def _node_vector(values):
+        """Per-node values (one scalar per node, in node order) as a vector
+        (:func:`~hydrajax.components.circuit.base.scalars`: no stack of scalars)."""
+        return scalars(*values)
+
+    def _placed(self, k, values):
+        """Element k's per-port ``values`` as a vector over the nodes: its value
+        at the node of each port, 0 at the nodes it does not touch (its source
+        ports dropped). Consecutive ports on consecutive nodes are one slice."""
+        n = len(self.node_order)
+        at = [[j for j, i in enumerate(self.port_index[k]) if i == node] for node in range(n)]
+        if any(len(ports) > 1 for ports in at):  # two ports on one node: summed in port order
+            return jnp.stack([sum((values[j] for j in ports[1:]), values[ports[0]]) if ports
+                              else jnp.zeros(()) for ports in at])
+        pieces, i = [], 0
+        while i < n:
+            first = i
+            if not at[i]:
+                while i < n and not at[i]:
+                    i += 1
+                pieces.append(jnp.zeros((i - first,)))
+                continue
+            i += 1
+            while i < n and at[i] and at[i][0] == at[i - 1][0] + 1:
+                i += 1
+            pieces.append(values[at[first][0]:at[first][0] + i - first])
+        return pieces[0] if len(pieces) == 1 else jnp.concatenate(pieces)
+
+    def _node_sum(self, contributions):
+        """Σ of per-port values for every node, as a vector over the nodes:
+        ``contributions`` maps element position k → values at its ports (or
+        None); None when no element contributes. Each node's terms are added
+        in element order, as a sum of scalars would add them (the zeros added
+        at the nodes an element does not touch change no value)."""
+        total = None
+        for k, values in contributions.items():
+            if values is not None:
+                v = self._placed(k, values)
+                total = v if total is None else total + v
+        return total
 
     def _balance(self, t, y):
-        """Per node: (net inflow, dP/dt per unit inflow) as lists of scalars, the
-        flows into the sources, and the elements' internal state rates."""
+        """(net inflow, dP/dt per unit inflow), each a vector over the nodes, the
+        flows into the sources (a list of scalars) and the elements' internal
+        state rates."""
         n = len(self.node_order)
-        p_all = self._port_pressures(y)
+        p_vec = self._pressure_vector(y)
         flows, extra, held, rates = {}, {}, {}, []
         for k, name in enumerate(self.element_order):
             el = self._element(t, y, name)
-            pk = jnp.stack([p_all[i] for i in self.port_index[k]])
+            pk = _take(p_vec, self.port_index[k])
             zk = self._element_state(y, k)
             flows[k], dz = el.rates(t, pk, zk)
             extra[k] = el.port_compliances(pk)
             held[k] = el.port_volumes(zk)
             rates.append(dz)
-        inflow = self._per_node(flows)
-        stiffness = []  # dP/dt per unit net inflow: β_eff/V, or 1/(V/β_eff + C)
-        for i, (m, h, c) in enumerate(zip(self.node_order, self._per_node(held),
-                                          self._per_node(extra))):
-            node = self.nodes[m]
-            volume = jnp.asarray(node.volume, float) if h is None else node.volume + h
-            beta = node.fluid.effective_bulk_modulus(p_all[i])
-            stiffness.append(beta / volume if c is None else 1.0 / (volume / beta + c))
+        inflow = self._node_sum(flows)
+        volume = self._node_vector([self.nodes[m].volume for m in self.node_order])
+        h = self._node_sum(held)
+        if h is not None:
+            volume = volume + h
+        fluid = jax.tree.map(lambda *v: self._node_vector(v),
+                             *[self.nodes[m].fluid for m in self.node_order])
+        beta = fluid.effective_bulk_modulus(y[:n])
+        stiffness = beta / volume  # dP/dt per unit net inflow: β_eff/V, or 1/(V/β_eff + C)
+        c = self._node_sum(extra)
+        if c is not None:
+            with_c = np.array([any(extra[k] is not None and i in self.port_index[k]
+                                   for k in extra) for i in range(n)])
+            stiffness = jnp.where(with_c, 1.0 / (volume / beta + c), stiffness)
         to_sources = []
         for j in range(len(self.source_order)):
             q = [flows[k][jj] for k in flows for jj, i in enumerate(self.port_index[k])
                  if i == n + j]
             to_sources.append(sum(q[1:], q[0]) if q else jnp.zeros(()))
-        zero = jnp.zeros(())
-        return ([zero if q is None else q for q in inflow], stiffness, to_sources,
-                jnp.concatenate(rates) if rates else jnp.zeros((0,)))
+        return inflow, stiffness, to_sources, jnp.concatenate(rates) if rates else jnp.zeros((0,))
 
     def node_balance(self, t, y):
         """(inflow, compliance, element rates): the net flow into every node and
         source [m³/s], every node's total compliance V/β_eff + C [m³/Pa], and the
         internal state rates of the elements (concatenated)."""
         inflow, stiffness, to_sources, rates = self._balance(t, y)
-        return jnp.stack(inflow + to_sources), 1.0 / jnp.stack(stiffness), rates
+        if to_sources:
+            inflow = jnp.concatenate([inflow, jnp.stack(to_sources)])
+        return inflow, 1.0 / stiffness, rates
 
     def vapour_pressures(self):
-        return jnp.stack([jnp.asarray(self.nodes[m].fluid.vapour_pressure, float)
-                          for m in self.node_order])
+        return self._node_vector([self.nodes[m].fluid.vapour_pressure for m in self.node_order])
 
     def vector_field(self, t, y):
         inflow, stiffness, _, rates = self._balance(t, y)
-        dp = []
-        for i, m in enumerate(self.node_order):
-            rate = stiffness[i] * inflow[i]
-            floor = (y[i] <= self.nodes[m].fluid.vapour_pressure) & (rate < 0)
-            dp.append(jnp.where(floor, 0.0, rate))
+        n = len(self.node_order)
+        rate = stiffness * inflow
+        dp = jnp.where((y[:n] <= self.vapour_pressures()) & (rate < 0), 0.0, rate)
         own = [ctrl.internal_rates(t, self._measurement(y, valve),
                                    y[slice(*self.controller_slices[valve])])
                for valve, ctrl in self.controllers.items()]
-        return jnp.concatenate([jnp.stack(dp), rates, *own])
+        return jnp.concatenate([dp, rates, *own])
 
     def state_scale(self):
         n = len(self.node_order)
@@ -303,10 +335,10 @@ class Circuit(AbstractSystem):
         vapour pressure floor, else 0.0)."""
         n = len(self.node_order)
         out = {f"{m}.P": y[i] for i, m in enumerate(self.node_order)}
-        p_all = self._port_pressures(y)
+        p_vec = self._pressure_vector(y)
         for k, name in enumerate(self.element_order):
             el = self._element(t, y, name)
-            pk = jnp.stack([p_all[i] for i in self.port_index[k]])
+            pk = _take(p_vec, self.port_index[k])
             for key, value in el.outputs(t, pk, self._element_state(y, k)).items():
                 out[f"{name}.{key}"] = value
         for valve, ctrl in self.controllers.items():
@@ -373,3 +405,15 @@ class Circuit(AbstractSystem):
                 flags.append(el.out_of_range(self._element_state(y, k)))
         return jnp.stack(flags) if flags else jnp.zeros((0,), bool)
 
+
+def _take(vector, index):
+    """``vector[index]`` for a static, non-empty tuple of indices, as slices of
+    its contiguous runs joined by one concatenate (no stack of scalars: under
+    vmap that puts the batch axis second, and the slices after it transpose
+    back)."""
+    runs, start = [], index[0]
+    for a, b in zip(index, index[1:] + (None,)):
+        if b != a + 1:
+            runs.append(vector[start:a + 1])
+            start = b
+    return runs[0] if len(runs) == 1 else jnp.concatenate(runs)

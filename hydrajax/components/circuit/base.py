@@ -31,6 +31,15 @@ import equinox as eqx
 import jax.numpy as jnp
 
 
+
+def scalars(*values):
+    """The scalar ``values`` as one vector, by (1,)-reshapes joined by one
+    concatenate. The same numbers as ``jnp.stack(values)``; under ``jax.vmap``
+    a stack of scalars puts the batch axis second and every slice or sum
+    against a batch-first array then transposes it back, a copy per use in
+    each right-hand-side evaluation. Element rates are built with this."""
+    return jnp.concatenate([jnp.reshape(jnp.asarray(v, float), (1,)) for v in values])
+
 class AbstractElement(eqx.Module):
     """An element connected to circuit nodes by named ports.
 
@@ -110,7 +119,7 @@ class AbstractTwoPortElement(AbstractElement):
 
     def rates(self, t, pressures, z):
         q = self.flow(pressures, z)
-        return jnp.stack([-q, q]), self.internal_rates(t, pressures, z)
+        return scalars(-q, q), self.internal_rates(t, pressures, z)
 
     def outputs(self, t, pressures, z):
         return {"Q": self.flow(pressures, z)}

@@ -3,13 +3,12 @@
 from typing import ClassVar
 
 import equinox as eqx
-import jax.numpy as jnp
 from jaxtyping import ArrayLike
 
 from ..._checks import check_fields
 from ..orifice import orifice_pressure_factor
 from ._opening import pressure_opening
-from .base import AbstractElement
+from .base import AbstractElement, scalars
 
 
 class CounterbalanceValve(AbstractElement):
@@ -84,7 +83,7 @@ class CounterbalanceValve(AbstractElement):
     def rates(self, t, pressures, z):
         relief, check = self.flows(pressures)
         q = relief - check  # net load → valve
-        return jnp.stack([-q, q, jnp.zeros(())]), z
+        return scalars(-q, q, 0.0), z
 
     def outputs(self, t, pressures, z):
         relief, check = self.flows(pressures)

@@ -10,7 +10,7 @@ from ..._checks import ParameterError
 from ..actuators.cylinder import DoubleActingCylinder
 from ..inputs.base import AbstractSignal
 from ..loads.mass_spring_damper import MassSpringDamper
-from .base import AbstractElement
+from .base import AbstractElement, scalars
 
 #: The velocity state is scaled by (S/2)·this rate [1/s] (as in ValveCylinderSystem).
 VELOCITY_SCALE_RATE = 10.0
@@ -77,7 +77,7 @@ class CylinderActuator(AbstractElement):
         x, v = z[0], z[1]
         q = -self.cylinder.chamber_outflows(v, pressures)
         a = self.load.acceleration(x, v, self.force(t, pressures, v))
-        return q, jnp.stack([v, a])
+        return q, scalars(v, a)
 
     def port_volumes(self, z):
         return self.cylinder.chamber_volumes(z[0])

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 
 from ..inputs.base import AbstractSignal
 from ..valves.base import AbstractValve
-from .base import AbstractElement
+from .base import AbstractElement, scalars
 
 
 class DirectionalValve(AbstractElement):
@@ -42,7 +42,7 @@ class DirectionalValve(AbstractElement):
 
     def rates(self, t, pressures, z):
         q_s, q_r = self.land_flows(t, pressures)
-        return jnp.stack([-jnp.sum(q_s), jnp.sum(q_r), q_s[0] - q_r[0], q_s[1] - q_r[1]]), z
+        return scalars(-jnp.sum(q_s), jnp.sum(q_r), q_s[0] - q_r[0], q_s[1] - q_r[1]), z
 
     def outputs(self, t, pressures, z):
         q_s, q_r = self.land_flows(t, pressures)

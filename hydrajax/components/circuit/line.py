@@ -8,7 +8,7 @@ import numpy as np
 from jaxtyping import ArrayLike
 
 from ..._checks import check, check_fields
-from .base import AbstractElement
+from .base import AbstractElement, scalars
 from .fluid import Fluid
 
 
@@ -92,7 +92,7 @@ class Line(AbstractElement):
         dq = (p[:-1] - p[1:] - resistance * q) * a / (self.fluid.density * ls)
         beta = self.fluid.effective_bulk_modulus(p_inside)
         dp = beta / (a * ls) * (q[:-1] - q[1:])
-        return jnp.stack([-q[0], q[-1]]), jnp.concatenate([dq, dp])
+        return scalars(-q[0], q[-1]), jnp.concatenate([dq, dp])
 
     def port_volumes(self, z):
         half = self.area * self.segment_length / 2

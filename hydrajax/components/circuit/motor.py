@@ -9,7 +9,7 @@ from jaxtyping import ArrayLike
 from ..._checks import check_fields
 from ..inputs.base import AbstractSignal
 from ..loads.rotary_inertia import RotaryInertia
-from .base import AbstractElement
+from .base import AbstractElement, scalars
 
 
 class HydraulicMotor(AbstractElement):
@@ -76,7 +76,7 @@ class HydraulicMotor(AbstractElement):
         torque = self.torque(pressures, omega)
         if self.load_torque is not None:
             torque = torque - self.load_torque(t)
-        return jnp.stack([-qm, qm]), jnp.stack([omega, self.load.acceleration(omega, torque)])
+        return scalars(-qm, qm), scalars(omega, self.load.acceleration(omega, torque))
 
     def outputs(self, t, pressures, z):
         return {"omega": z[1], "T": self.torque(pressures, z[1])}
