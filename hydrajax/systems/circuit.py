@@ -277,9 +277,12 @@ class Circuit(AbstractSystem):
         h = self._node_sum(held)
         if h is not None:
             volume = volume + h
-        fluid = jax.tree.map(lambda *v: self._node_vector(v),
-                             *[self.nodes[m].fluid for m in self.node_order])
-        beta = fluid.effective_bulk_modulus(y[:n])
+        fluids = [self.nodes[m].fluid for m in self.node_order]
+        if not any(f.entrains_air for f in fluids):
+            beta = self._node_vector([f.bulk_modulus for f in fluids])
+        else:
+            fluid = jax.tree.map(lambda *v: self._node_vector(v), *fluids)
+            beta = fluid.effective_bulk_modulus(y[:n])
         stiffness = beta / volume  # dP/dt per unit net inflow: β_eff/V, or 1/(V/β_eff + C)
         c = self._node_sum(extra)
         if c is not None:
@@ -309,7 +312,9 @@ class Circuit(AbstractSystem):
         inflow, stiffness, _, rates = self._balance(t, y)
         n = len(self.node_order)
         rate = stiffness * inflow
-        dp = jnp.where((y[:n] <= self.vapour_pressures()) & (rate < 0), 0.0, rate)
+        if any(self.nodes[m].fluid.has_floor for m in self.node_order):
+            rate = jnp.where((y[:n] <= self.vapour_pressures()) & (rate < 0), 0.0, rate)
+        dp = rate
         own = [ctrl.internal_rates(t, self._measurement(y, valve),
                                    y[slice(*self.controller_slices[valve])])
                for valve, ctrl in self.controllers.items()]
@@ -396,9 +401,11 @@ class Circuit(AbstractSystem):
     def limit_flags(self, y, margin):
         flags = []
         for i, m in enumerate(self.node_order):
-            vapour = self.nodes[m].fluid.vapour_pressure
+            fluid = self.nodes[m].fluid
+            vapour = fluid.vapour_pressure
             flags += [y[i] > self.rated_pressure + margin,
-                      y[i] <= vapour + 1e-9 * jnp.abs(vapour)]
+                      (y[i] <= vapour + 1e-9 * jnp.abs(vapour)) if fluid.has_floor
+                      else jnp.zeros((), bool)]
         for k, name in enumerate(self.element_order):
             el = self.elements[name]
             if el.has_range:

@@ -58,7 +58,7 @@ def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
     if isinstance(command, AbstractController):
         controllers["valve"] = SensedController(command, SENSORS)
         command = Constant(0.0)  # replaced by the controller's output
-    fluid = Fluid(beta, vapour_pressure=-1e30)
+    fluid = Fluid(beta, vapour_pressure=-np.inf)
     return Circuit(
         {"chamber_1": Node(fluid, p1), "chamber_2": Node(fluid, p2)},
         {"valve": DirectionalValve(("supply", "tank", "chamber_1", "chamber_2"), valve, command),

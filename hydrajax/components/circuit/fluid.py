@@ -32,7 +32,7 @@ class Fluid(eqx.Module):
         air_content: X_air [-] (>= 0).
         air_pressure_floor: P_floor [Pa] (> 0).
         vapour_pressure: the cavitation floor [Pa, gauge]; default −1.0e5 Pa,
-            about zero absolute pressure.
+            about zero absolute pressure; −inf for none.
     """
 
     bulk_modulus: ArrayLike
@@ -47,13 +47,30 @@ class Fluid(eqx.Module):
     def __check_init__(self):
         check_fields(self, positive=("bulk_modulus", "density", "air_pressure_floor"),
                      nonnegative=("air_content",))
-        check("Fluid", "vapour_pressure", self.vapour_pressure, "Pa",
-              lambda a: a < np.asarray(self.air_pressure_floor, float),
-              f"< air_pressure_floor = {self.air_pressure_floor} Pa")
+        if self.has_floor:
+            check("Fluid", "vapour_pressure", self.vapour_pressure, "Pa",
+                  lambda a: a < np.asarray(self.air_pressure_floor, float),
+                  f"< air_pressure_floor = {self.air_pressure_floor} Pa, or -inf for no floor")
+
+    @property
+    def has_floor(self) -> bool:
+        """False for ``vapour_pressure = -inf`` given as a number (no cavitation
+        floor: the thesis's chambers); the right-hand side then carries no
+        cavitation test at all."""
+        return not (isinstance(self.vapour_pressure, float) and self.vapour_pressure == -np.inf)
+
+    @property
+    def entrains_air(self) -> bool:
+        """False for ``air_content`` given as the number 0 (not an array a sweep,
+        a fit or a stack could change): β_eff is then β and none of the air law
+        is computed."""
+        return not (isinstance(self.air_content, float) and self.air_content == 0.0)
 
     def effective_bulk_modulus(self, pressure):
         """β_eff(P) [Pa], written β/(1 + β X_air/max(P, P_floor)) so that it is β
         exactly when X_air = 0."""
+        if not self.entrains_air:
+            return self.bulk_modulus
         return self.bulk_modulus / (1.0 + self.bulk_modulus * self.air_content
                                     / jnp.maximum(pressure, self.air_pressure_floor))
 
