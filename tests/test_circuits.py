@@ -249,6 +249,40 @@ def test_valves_store_no_fluid_and_the_cylinder_only_what_its_chambers_swept():
     assert float(jnp.sum(q)) == pytest.approx(-float(stored), rel=1e-12)
 
 
+def test_the_assembly_sums_every_port_into_its_node():
+    """``node_balance`` against a plain-Python sum of each element's own port
+    flows, by port name, on a circuit whose ports land out of node order, with
+    gaps, on sources, and twice on one node (an orifice from c to c passes
+    nothing); the compliance V/β (+ the accumulator's C on node b only)."""
+    nodes = {"a": Node(OIL, 3e6, 1e-4), "b": Node(Fluid(1.2e9), 5e6, 2e-4),
+             "c": Node(OIL, 1e6, 3e-4)}
+    elements = {"ca": FixedOrifice(("c", "a"), 2e-8), "cc": FixedOrifice(("c", "c"), 1e-8),
+                "pump": _pump(1e-4, ports=("tank", "b")),
+                "cb": CounterbalanceValve(("c", "tank", "a"), 1e-7, 2e6, 3.0),
+                "acc": GasAccumulator(("b",), 1e-4, 4e6, 1.4, 1e5),
+                "bc": CheckValve(("b", "c"), 3e-8)}
+    circ = Circuit(nodes, elements, rated_pressure=2e7, sources=TANK)
+    y = circ.initial_state()
+    inflow, compliance, _ = circ.node_balance(0.0, y)
+    pressure = {"a": 3e6, "b": 5e6, "c": 1e6, "tank": 0.0}
+    want = dict.fromkeys(["a", "b", "c", "tank"], 0.0)
+    extra = dict.fromkeys(want, 0.0)
+    for el in elements.values():
+        ports = el.ports
+        q, _ = el.rates(0.0, jnp.asarray([pressure[n] for n in ports]),
+                        el.initial_internal_state(jnp.asarray([pressure[n] for n in ports])))
+        c = el.port_compliances(jnp.asarray([pressure[n] for n in ports]))
+        for j, n in enumerate(ports):
+            want[n] += float(q[j])
+            extra[n] += 0.0 if c is None else float(c[j])
+    got = dict(zip(circ.node_order + circ.source_order, np.asarray(inflow)))
+    for n in want:
+        assert got[n] == pytest.approx(want[n], rel=1e-14, abs=1e-20), n
+    assert extra["b"] > 0 and extra["a"] == extra["c"] == 0.0
+    np.testing.assert_allclose(compliance, [1e-4 / 1.5e9, 2e-4 / 1.2e9 + extra["b"],
+                                            3e-4 / 1.5e9], rtol=1e-14)
+
+
 # -- the assembly against an independent right-hand side ------------------------
 
 def _supply_side():

@@ -31,7 +31,6 @@ import equinox as eqx
 import jax.numpy as jnp
 
 
-
 def scalars(*values):
     """The scalar ``values`` as one vector, by (1,)-reshapes joined by one
     concatenate. The same numbers as ``jnp.stack(values)``; under ``jax.vmap``
@@ -39,6 +38,7 @@ def scalars(*values):
     against a batch-first array then transposes it back, a copy per use in
     each right-hand-side evaluation. Element rates are built with this."""
     return jnp.concatenate([jnp.reshape(jnp.asarray(v, float), (1,)) for v in values])
+
 
 class AbstractElement(eqx.Module):
     """An element connected to circuit nodes by named ports.
