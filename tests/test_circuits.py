@@ -283,6 +283,28 @@ def test_the_assembly_sums_every_port_into_its_node():
                                             3e-4 / 1.5e9], rtol=1e-14)
 
 
+def test_entrained_air_softens_a_node_by_its_law_and_zero_air_is_exactly_none():
+    """A closed node fed at q: dP/dt = β_eff(P) q / V with 1/β_eff = 1/β +
+    X/max(P, P_floor). The air content as a number or as an array gives the same
+    rate; X = 0 as the number (no law computed) and as an array (the law with
+    X = 0) give β q / V, to the last bit."""
+    beta, q, volume = 1.5e9, 1e-4, 2e-4
+
+    def rate(air, p):
+        c = Circuit({"S": Node(Fluid(beta, air_content=air), p, volume)}, {"pump": _pump(q)},
+                    rated_pressure=2e7, sources=TANK)
+        return float(jax.jit(lambda y: c.vector_field(0.0, y))(c.initial_state())[0])
+
+    for p in (5e6, 5e4):  # above and below the floor P_floor = 1e5 Pa
+        want = q / volume / (1 / beta + 2e-3 / max(p, 1e5))
+        assert rate(2e-3, p) == pytest.approx(want, rel=1e-13)
+        assert rate(jnp.asarray(2e-3), p) == pytest.approx(want, rel=1e-13)
+    assert rate(0.0, 5e6) == rate(jnp.asarray(0.0), 5e6)
+    assert rate(0.0, 5e6) == pytest.approx(beta * q / volume, rel=1e-15)
+    assert Fluid(beta, air_content=jnp.asarray(0.0)).entrains_air
+    assert not Fluid(beta).entrains_air and not Fluid(beta, vapour_pressure=-np.inf).has_floor
+
+
 # -- the assembly against an independent right-hand side ------------------------
 
 def _supply_side():
