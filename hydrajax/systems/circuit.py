@@ -210,10 +210,15 @@ class Circuit(AbstractSystem):
 
     def node_volumes(self, y):
         """V_i of every node [m³] at state y (own volume + what the elements hold)."""
-        held = self._node_sum({k: self.elements[name].port_volumes(self._element_state(y, k))
-                               for k, name in enumerate(self.element_order)})
+        return self._volumes({k: self.elements[name].port_volumes(self._element_state(y, k))
+                              for k, name in enumerate(self.element_order)})
+
+    def _volumes(self, held):
+        """V_i of every node [m³]: its own volume plus ``held``, the elements'
+        per-port volumes by element position (see :meth:`_node_sum`)."""
         own = self._node_vector([self.nodes[m].volume for m in self.node_order])
-        return own if held is None else own + held
+        h = self._node_sum(held)
+        return own if h is None else own + h
 
     @staticmethod
     def _node_vector(values):
@@ -273,10 +278,7 @@ class Circuit(AbstractSystem):
             held[k] = el.port_volumes(zk)
             rates.append(dz)
         inflow = self._node_sum(flows)
-        volume = self._node_vector([self.nodes[m].volume for m in self.node_order])
-        h = self._node_sum(held)
-        if h is not None:
-            volume = volume + h
+        volume = self._volumes(held)
         fluids = [self.nodes[m].fluid for m in self.node_order]
         if not any(f.entrains_air for f in fluids):
             beta = self._node_vector([f.bulk_modulus for f in fluids])

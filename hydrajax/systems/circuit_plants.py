@@ -4,9 +4,7 @@ from __future__ import annotations
 
 from .circuit import Circuit
 from .integral_action import IntegralActionSystem
-from .valve_cylinder import SENSORS as SENSORS
-from .valve_cylinder import ValveCylinderSystem
-from .valve_cylinder import valve_cylinder_circuit as valve_cylinder_circuit
+from .valve_cylinder import ValveCylinderSystem, valve_cylinder_circuit
 
 
 def as_circuit(plant: ValveCylinderSystem | IntegralActionSystem) -> Circuit:
