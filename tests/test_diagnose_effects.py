@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 import hydrajax as hj
+from hydrajax.components.valves.lapped_leaky import leakage_opening
 from hydrajax.components.valves.servo import _opening
 from hydrajax.kernel import SolverSettings
-from hydrajax.systems.effect_plant import leakage_opening
+from hydrajax.systems.effect_plant import EffectPlant
 from hydrajax.systems.linear import hydraulic_natural_frequency
 from hydrajax.workflows.diagnosis import Rig
 from hydrajax.workflows.diagnosis.effects import (
@@ -70,6 +71,44 @@ def test_valve_leakage_is_chapter_4_opening():
                                rtol=1e-14)
     g = jax.grad(lambda a: jnp.sum(leakage_opening(z, a, k)))(0.0)
     assert np.isfinite(g)
+
+
+def test_plant_with_every_effect_against_an_independent_right_hand_side():
+    """The plant (its valve, chambers and cylinder are the circuit layer's) with
+    every system effect on at once at its nominal strength, the spool lag
+    integrated as the fifth state, against the plain-numpy right-hand side of
+    ``tests/independent_rig.py`` (sharing no code with hydrajax) at random states
+    and times: chamber pressures on both sides of the air law's floor, the spool
+    on both sides of the overlap."""
+    import independent_rig as ir
+
+    r, nominal = ir.RIG, ir.NOMINAL
+    f = ir._rhs(r, ir.FRICTION_VELOCITY, nominal,
+                lambda t: 0.6 * r["L"] * np.sin(14 * np.pi * t))
+    cyl = hj.DoubleActingCylinder(jnp.array([r["A1"], r["A2"]]), jnp.array([r["V10"], r["V20"]]),
+                                  r["stroke"], r["beta"],
+                                  leakage_coefficient=nominal["cylinder_leakage"]["R_ip"],
+                                  coulomb_friction=nominal["coulomb_friction"]["mu"],
+                                  friction_velocity=ir.FRICTION_VELOCITY)
+    plant = EffectPlant(
+        r["alpha"], r["L"], nominal["valve_lap"]["lap"], nominal["valve_leakage"]["x0"],
+        nominal["valve_leakage"]["k"], cyl, hj.MassSpringDamper(r["m"], r["b"], r["k"]),
+        hj.Supply(r["PS"], r["PR"]), hj.Sine(0.6 * r["L"], 7.0),
+        air_content=nominal["entrained_air"]["X_air"], air_pressure_floor=ir.AIR_FLOOR,
+        spool_time_constant=nominal["spool_dynamics"]["tau"], spool_lag=True)
+    field = jax.jit(lambda t, y: plant.vector_field(t, y))
+    scale = np.asarray(plant.state_scale())
+    rng = np.random.default_rng(11)
+    for i in range(12):
+        low = i % 3 == 0  # a chamber below the air floor
+        y = np.array([rng.uniform(-0.09, 0.09), rng.uniform(-0.2, 0.2),
+                      rng.uniform(2e4, 9e4) if low else rng.uniform(0.5e6, 9.5e6),
+                      rng.uniform(0.5e6, 9.5e6), rng.uniform(-1.2, 1.2) * r["L"]])
+        t = float(rng.uniform(0.0, 0.3))
+        want = np.asarray(f(t, list(y)))
+        got = np.asarray(field(t, jnp.asarray(y)))
+        np.testing.assert_allclose(got / scale, want / scale, rtol=1e-12,
+                                   atol=1e-12 * float(np.max(np.abs(want / scale))))
 
 
 def test_entrained_air_bulk_modulus():

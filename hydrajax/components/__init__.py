@@ -20,5 +20,6 @@ from .saturation import saturation as saturation
 from .supply import Supply as Supply
 from .valves.base import AbstractValve as AbstractValve
 from .valves.piecewise_linear import PiecewiseLinearValve as PiecewiseLinearValve
+from .valves.lapped_leaky import LappedLeakyValve as LappedLeakyValve
 from .valves.proportional import UnifiedProportionalValve as UnifiedProportionalValve
 from .valves.servo import LeakyServovalve as LeakyServovalve

@@ -25,6 +25,13 @@ the baseline:
   expansion of the lag in τ (the same derivative at τ = 0, and exactly the
   baseline at τ = 0). The fifth state is constant unless it is integrated.
 
+The valve (:class:`~hydrajax.components.LappedLeakyValve`: lap and leakage
+opening), the chambers' fluid (:class:`~hydrajax.components.circuit.Fluid`
+with the entrained air) and the cylinder with its load are the circuit of
+:func:`~hydrajax.systems.valve_cylinder_circuit`; this class adds the spool
+lag, holds the effects' parameters where the library addresses them, and
+keeps the thesis's state order.
+
 States y = (x_p [m], ẋ_p [m/s], P_1 [Pa], P_2 [Pa], x_s [m]).
 """
 
@@ -38,27 +45,17 @@ from jaxtyping import ArrayLike
 
 from .._checks import check, nonnegative, positive
 from ..components.actuators.cylinder import DoubleActingCylinder
+from ..components.circuit import Fluid
 from ..components.inputs.base import AbstractSignal
+from ..components.inputs.constant import Constant
 from ..components.inputs.cubic_spline import CubicSplineSignal
 from ..components.inputs.lagged_spline import LaggedSpline
 from ..components.loads.mass_spring_damper import MassSpringDamper
-from ..components.orifice import orifice_pressure_factor
-from ..components.saturation import saturation
 from ..components.supply import Supply
-from ..components.valves.base import CHAMBER_DIRECTION
+from ..components.valves.lapped_leaky import LappedLeakyValve
 from .base import AbstractSystem
-from .valve_cylinder import VELOCITY_SCALE_RATE
-
-
-def leakage_opening(z, null_opening, leakage_gain):
-    """Chapter 4 leakage opening x_0²/(x_0 + k·max(−z, 0)) [m]; 0 when x_0 = 0.
-
-    Written so that value and derivatives stay finite at x_0 = 0 (the "off" value)."""
-    cover = jnp.maximum(-z, 0.0)
-    den = null_opening + leakage_gain * cover
-    ok = den > 0
-    safe = jnp.where(ok, den, 1.0)
-    return jnp.where(ok, null_opening * null_opening / safe, null_opening)
+from .circuit import Circuit
+from .valve_cylinder import swap_state_order, valve_cylinder_circuit
 
 
 class EffectPlant(AbstractSystem):
@@ -141,20 +138,24 @@ class EffectPlant(AbstractSystem):
               lambda a: np.abs(a) <= np.asarray(stroke) / 2,
               f"inside the stroke, |x_p| <= S/2 (S = {stroke} m)")
 
-    # --- valve -------------------------------------------------------------------
-    def land_openings(self, xv):
-        d = CHAMBER_DIRECTION * xv
-        lk = lambda z: leakage_opening(z, self.null_opening, self.leakage_gain)  # noqa: E731
-        a_s = saturation(d, self.lap, self.spool_stroke) + lk(d)
-        a_r = saturation(-d, self.lap, self.spool_stroke) + lk(-d)
-        return a_s, a_r
+    # --- the circuit ---------------------------------------------------------------
+    def valve(self) -> LappedLeakyValve:
+        """The plant's valve: lap ε and leakage opening x_0, k on every land."""
+        return LappedLeakyValve(self.flow_coefficient, self.spool_stroke, self.lap,
+                                self.null_opening, self.leakage_gain)
 
-    def chamber_inflows(self, xv, p):
-        a_s, a_r = self.land_openings(xv)
-        pt = 0.0
-        q_s = self.flow_coefficient * orifice_pressure_factor(self.supply.supply_pressure - p, pt) * a_s
-        q_r = self.flow_coefficient * orifice_pressure_factor(p - self.supply.return_pressure, pt) * a_r
-        return q_s - q_r
+    def fluid(self) -> Fluid:
+        """The chambers' fluid: the cylinder's β with the entrained air X; no
+        cavitation floor (the status bounds the pressures instead)."""
+        return Fluid(self.cylinder.bulk_modulus, air_content=self.air_content,
+                     air_pressure_floor=self.air_pressure_floor, vapour_pressure=-np.inf)
+
+    def circuit(self, spool_position=0.0) -> Circuit:
+        """The plant without its spool lag as a circuit (a directional valve and a
+        cylinder actuator between two chamber nodes), the spool held at
+        ``spool_position`` [m]. States (P_1, P_2, x_p, ẋ_p)."""
+        return valve_cylinder_circuit(self.valve(), self.cylinder, self.load, self.supply,
+                                      Constant(spool_position), fluid=self.fluid())
 
     def _integrates_lag(self):
         return self.spool_lag and self.spool_motion is None
@@ -186,28 +187,18 @@ class EffectPlant(AbstractSystem):
                                             (1,))])
 
     def vector_field(self, t, y):
-        x, v, p = y[0], y[1], y[2:4]
         xv = self.effective_spool(t, y)
-        q = self.chamber_inflows(xv, p)
-        cyl = self.cylinder
-        leak = cyl.leakage_coefficient * (p[0] - p[1])
-        net = q - CHAMBER_DIRECTION * (cyl.areas * v + leak)
-        inv_beta = 1.0 / cyl.bulk_modulus + self.air_content / jnp.maximum(
-            p, self.air_pressure_floor)
-        dp = net / (inv_beta * cyl.chamber_volumes(x))
-        a = self.load.acceleration(x, v, cyl.net_force(p, v))
+        rates = swap_state_order(self.circuit(xv).vector_field(t, swap_state_order(y[:4])))
         if self._integrates_lag():
             tau = jnp.where(self.spool_time_constant > 0, self.spool_time_constant, 1.0)
             dxs = (self.commanded_spool(t) - y[4]) / tau
         else:
             dxs = jnp.zeros(())
-        return jnp.concatenate([jnp.stack([v, a]), dp, jnp.reshape(dxs, (1,))])
+        return jnp.concatenate([rates, jnp.reshape(dxs, (1,))])
 
     def state_scale(self):
-        ps = self.supply.supply_pressure
-        half = self.cylinder.stroke / 2
-        return jnp.stack([half, half * VELOCITY_SCALE_RATE, ps, ps,
-                          jnp.asarray(self.spool_stroke, float)])
+        return jnp.concatenate([swap_state_order(self.circuit().state_scale()),
+                                jnp.reshape(jnp.asarray(self.spool_stroke, float), (1,))])
 
     def outputs(self, t, y):
         """Spool position x_v, load pressure P_L = P_1 − P_2, load flow Q_L = (Q_1 − Q_2)/2,
@@ -216,14 +207,14 @@ class EffectPlant(AbstractSystem):
         cylinder, behind it) and the rod force F = F_hyd − F_f [N], eq. (2.9)
         (what a load cell between rod and load reads, the piston's mass counted
         in the load's)."""
-        p = y[2:4]
         xv = self.effective_spool(t, y)
-        q = self.chamber_inflows(xv, p)
-        return {"x_v": xv, "P_L": p[0] - p[1], "Q_L": (q[0] - q[1]) / 2, "Q_1": q[0],
-                "F": self.cylinder.net_force(p, y[1])}
+        out = self.circuit(xv).outputs(t, swap_state_order(y[:4]))
+        q1, q2 = out["valve.Q_A"], out["valve.Q_B"]
+        return {"x_v": xv, "P_L": out["cylinder.P_L"], "Q_L": (q1 - q2) / 2, "Q_1": q1,
+                "F": out["cylinder.F"]}
 
     def out_of_stroke(self, y):
-        return jnp.abs(y[0]) > self.cylinder.stroke / 2
+        return self.circuit().out_of_stroke(swap_state_order(y[:4]))
 
     def pressure_out_of_range(self, y, margin):
         p = y[2:4]

@@ -36,11 +36,12 @@ def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
                            load: MassSpringDamper, supply: Supply,
                            command: AbstractSignal | AbstractController,
                            initial_position=0.0, initial_velocity=0.0,
-                           initial_pressures=None) -> Circuit:
+                           initial_pressures=None, fluid: Fluid | None = None) -> Circuit:
     """The valve–cylinder–load plant of thesis Fig. 3.2 (eqs. 2.4–2.9, 3.4) as a
     circuit: sources ``supply`` and ``tank``, chamber nodes ``chamber_1`` and
     ``chamber_2`` (their volumes are the cylinder's, their fluid has the
-    cylinder's β and no cavitation floor, as in the thesis), elements
+    cylinder's β and no cavitation floor, as in the thesis, unless ``fluid``
+    is given; the cylinder's β is then unused), elements
     ``valve`` and ``cylinder``. ``command`` is the spool-position signal, or a
     feedback controller (the Chapter 5 loop), which then reads
     (x_p, ẋ_p, P_1, P_2) from the circuit (:data:`SENSORS`). States in the
@@ -58,7 +59,8 @@ def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
     if isinstance(command, AbstractController):
         controllers["valve"] = SensedController(command, SENSORS)
         command = Constant(0.0)  # replaced by the controller's output
-    fluid = Fluid(beta, vapour_pressure=-np.inf)
+    if fluid is None:
+        fluid = Fluid(beta, vapour_pressure=-np.inf)
     return Circuit(
         {"chamber_1": Node(fluid, p1), "chamber_2": Node(fluid, p2)},
         {"valve": DirectionalValve(("supply", "tank", "chamber_1", "chamber_2"), valve, command),
@@ -71,7 +73,7 @@ def valve_cylinder_circuit(valve: AbstractValve, cylinder: DoubleActingCylinder,
         controllers=controllers)
 
 
-def _swap(y):
+def swap_state_order(y):
     """(x_p, ẋ_p, P_1, P_2) ↔ (P_1, P_2, x_p, ẋ_p): the thesis's state order and
     the circuit's (the permutation is its own inverse)."""
     return jnp.concatenate([y[2:4], y[0:2]])
@@ -134,16 +136,17 @@ class ValveCylinderSystem(AbstractSystem):
                                       Constant(spool_position))
 
     def vector_field(self, t, y):
-        return _swap(self.circuit(self.spool_position(t, y)).vector_field(t, _swap(y)))
+        circuit = self.circuit(self.spool_position(t, y))
+        return swap_state_order(circuit.vector_field(t, swap_state_order(y)))
 
     def state_scale(self):
-        return _swap(self.circuit().state_scale())
+        return swap_state_order(self.circuit().state_scale())
 
     def outputs(self, t, y):
         """x_v, the port flows Q_1 (into chamber 1) and Q_2 (out of chamber 2)
         of eqs. (2.4)–(2.5), Q_L = (Q_1 + Q_2)/2, P_L = P_1 − P_2 and the rod
         force F, eq. (2.9)."""
-        out = self.circuit(self.spool_position(t, y)).outputs(t, _swap(y))
+        out = self.circuit(self.spool_position(t, y)).outputs(t, swap_state_order(y))
         q1, q2 = out["valve.Q_A"], -out["valve.Q_B"]
         return {"x_v": out["valve.x_v"], "Q_1": q1, "Q_2": q2, "Q_L": (q1 + q2) / 2,
                 "P_L": out["cylinder.P_L"], "F": out["cylinder.F"]}
@@ -151,7 +154,7 @@ class ValveCylinderSystem(AbstractSystem):
     def out_of_stroke(self, y):
         """|x_p| > S/2. Never true for a constant-volume cylinder: eqs. (3.5)–(3.6)
         idealise the piston as staying near mid-stroke, so that model has no ends."""
-        return self.circuit().out_of_stroke(_swap(y))
+        return self.circuit().out_of_stroke(swap_state_order(y))
 
     def pressure_out_of_range(self, y, margin):
         """A chamber pressure outside [P_R − margin, P_S + margin]: the range the

@@ -1,6 +1,7 @@
 """Valve models: the unified proportional valve (Ch. 2–3), its piecewise-linear
-simplification, and the servovalve with internal leakage (Ch. 4) with its
-identification from manufacturer data (Section 4.4)."""
+simplification, the servovalve with internal leakage (Ch. 4) with its
+identification from manufacturer data (Section 4.4), and the lapped valve with
+null leakage of the diagnosis plant."""
 
 from .base import AbstractValve as AbstractValve, CHAMBER_DIRECTION as CHAMBER_DIRECTION
 from .identification import (
@@ -13,6 +14,7 @@ from .identification import (
     rated_flow_gain as rated_flow_gain,
     synthetic_manufacturer_data as synthetic_manufacturer_data,
 )
+from .lapped_leaky import LappedLeakyValve as LappedLeakyValve
 from .piecewise_linear import PiecewiseLinearValve as PiecewiseLinearValve
 from .proportional import UnifiedProportionalValve as UnifiedProportionalValve
 from .servo import (
