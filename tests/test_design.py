@@ -374,3 +374,17 @@ def test_designed_excitation_names_the_spool_lag_in_nine_of_ten_seeds(pair_desig
     # the fit from 1 ms slid to tau -> 0 with beta lowered (gap 10.5, the leak named)
     assert named_in_seeds(pair_design.signal, {"spool_dynamics": {"tau": 5e-3}},
                           "spool_dynamics", range(10)) >= 9
+
+
+def test_design_with_a_current_command_uses_the_program_cache(tmp_path, capsys):
+    """``design --command i`` (the record's command column) once shadowed the
+    sub-command's own name, so the CLI ran the design without the program cache and
+    without its ``compiled programs`` line. The sub-command is now known by its own
+    name: the cache is on and reported, here on a run refused at its first check."""
+    code = main(["design", "--rig", str(tmp_path / "missing.toml"), "--command", "i",
+                 "--effects", "cylinder_leakage", "--duration", "0.2 s", "--rate", "250 Hz",
+                 "--out", str(tmp_path / "out")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "missing.toml: no such file" in err
+    assert "[hydrajax design] compiled programs: no programs through the cache" in err

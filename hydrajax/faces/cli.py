@@ -74,7 +74,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         description="Simulate, sweep, fit and diagnose electro-hydraulic servo systems.",
     )
     parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_PlainParser)
+    sub = parser.add_subparsers(dest="subcommand", metavar="COMMAND", parser_class=_PlainParser)
     for name, (module, help_line) in COMMANDS.items():
         if name == command:
             importlib.import_module(module).register(sub)
@@ -100,14 +100,14 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    if args.command not in COMPILING:
+    if args.subcommand not in COMPILING:
         return int(args.func(args) or 0)
     devices.use_host_cores()
     folder = None if args.no_cache else program_cache.enable()
     with program_cache.CacheUse() as use:
         code = int(args.func(args) or 0)
-    if folder is not None and args.command != "run":  # run's summary names its one program
-        print(f"[hydrajax {args.command}] compiled programs: {use.describe()}", file=sys.stderr)
+    if folder is not None and args.subcommand != "run":  # run's summary names its one program
+        print(f"[hydrajax {args.subcommand}] compiled programs: {use.describe()}", file=sys.stderr)
     return code
 
 
