@@ -16,8 +16,17 @@ import pint
 
 @functools.lru_cache(maxsize=1)
 def registry() -> pint.UnitRegistry:
-    """The package's unit registry (one per process)."""
-    return pint.UnitRegistry()
+    """The package's unit registry (one per process).
+
+    Parsing pint's unit definitions takes about 0.3 s, a tenth of a short
+    ``hydrajax run``; pint keeps the parsed definitions in its per-user cache
+    folder, keyed by the definitions' content, and loads them in 0.02 s. Where
+    that folder cannot be read or written (or holds a file another process is
+    still writing), the definitions are parsed afresh: the same registry."""
+    try:
+        return pint.UnitRegistry(cache_folder=":auto:")
+    except Exception:  # an unwritable folder (OSError) or a partial file (pickle's errors)
+        return pint.UnitRegistry()
 
 
 class QuantityError(ValueError):

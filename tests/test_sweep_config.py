@@ -201,6 +201,33 @@ def test_flow_units(tmp_path):
     assert to_si("0.7 mm", "m") == pytest.approx(7e-4, rel=1e-14)
 
 
+def test_unit_definitions_cached_per_user_and_a_broken_cache_file_is_reparsed(tmp_path):
+    """The registry keeps pint's parsed definitions in the per-user cache folder
+    (here ``$XDG_CACHE_HOME/pint``); a cache file cut short (another process
+    still writing it, or killed while writing) still gives the same conversions."""
+    import os
+    import subprocess
+    import sys
+
+    probe = ("from hydrajax.units import to_si; "
+             "print(repr(to_si('137.9 bar', 'Pa')), repr(to_si('40 L/min', 'm^3/s')))")
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path))
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True,
+                             text=True, timeout=300)
+        assert out.returncode == 0, out.stderr
+        return out.stdout
+
+    first = run()
+    stored = sorted((tmp_path / "pint").glob("*.pickle"))
+    assert stored, "no parsed definitions stored"
+    for f in stored:
+        f.write_bytes(f.read_bytes()[:100])
+    assert run() == first
+    assert [float(v) for v in first.split()] == pytest.approx([1.379e7, 40e-3 / 60], rel=1e-14)
+
+
 def test_linspace_logspace_and_zipped_sets(tmp_path):
     text = TINY.read_text()
     text = text.replace('values = ["1 mm", "-1 mm"]', 'linspace = { start = "-1 mm", stop = "1 mm", num = 3 }')
