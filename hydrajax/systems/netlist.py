@@ -98,17 +98,17 @@ SIGNALS: dict[str, tuple[Mapping[str, tuple[str, float | None, str]], Callable]]
 def _directional(ports, v, static, fluid, command):
     valve = UnifiedProportionalValve(
         v["flow_coefficient"], v["spool_stroke"],
-        jnp.stack([v["lap_PA"], v["lap_PB"]]), jnp.stack([v["lap_AT"], v["lap_BT"]]),
-        v["transition_pressure"])
+        jnp.stack([v["lap_PA"], v["lap_PB"]], axis=-1),
+        jnp.stack([v["lap_AT"], v["lap_BT"]], axis=-1), v["transition_pressure"])
     return DirectionalValve(ports, valve, command)
 
 
 def _cylinder(ports, v, static, fluid, command):
     cyl = DoubleActingCylinder(
-        jnp.stack([v["area_A"], v["area_B"]]), jnp.stack([v["volume_A"], v["volume_B"]]),
-        v["stroke"], None, v["leakage_coefficient"], v["coulomb_friction"],
-        v["viscous_friction"], v["friction_velocity"], v["stribeck_friction"],
-        v["stribeck_velocity"])
+        jnp.stack([v["area_A"], v["area_B"]], axis=-1),
+        jnp.stack([v["volume_A"], v["volume_B"]], axis=-1), v["stroke"], None,
+        v["leakage_coefficient"], v["coulomb_friction"], v["viscous_friction"],
+        v["friction_velocity"], v["stribeck_friction"], v["stribeck_velocity"])
     return CylinderActuator(ports, cyl, MassSpringDamper(v["mass"], v["damping"], v["stiffness"]),
                             Constant(v["force"]), v["initial_position"], v["initial_velocity"])
 
@@ -221,7 +221,7 @@ KINDS: dict[str, Kind] = {
 FLUID = {"bulk_modulus": ("Pa", NEEDED, "β"), "density": ("kg/m^3", 870.0, "ρ"),
          "air_content": ("1", 0.0, "X_air, entrained air"),
          "air_pressure_floor": ("Pa", 1.0e5, "P_floor of the air law"),
-         "vapour_pressure": ("Pa", -1.0e5, "cavitation floor (gauge)")}
+         "vapour_pressure": ("Pa", -1.0e5, "cavitation floor (gauge); \"none\" for no floor")}
 NODE = {"volume": ("m^3", 0.0, "the node's own volume"),
         "initial_pressure": ("Pa", NEEDED, "P(t0)")}
 

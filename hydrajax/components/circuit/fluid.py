@@ -3,6 +3,7 @@
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jaxtyping import ArrayLike
@@ -54,10 +55,14 @@ class Fluid(eqx.Module):
 
     @property
     def has_floor(self) -> bool:
-        """False for ``vapour_pressure = -inf`` given as a number (no cavitation
+        """False for ``vapour_pressure = -inf`` given as a value (no cavitation
         floor: the thesis's chambers); the right-hand side then carries no
-        cavitation test at all."""
-        return not (isinstance(self.vapour_pressure, float) and self.vapour_pressure == -np.inf)
+        cavitation test at all. A traced value (a sweep's or a fit's input) keeps
+        the test: with −inf it never acts."""
+        v = self.vapour_pressure
+        if isinstance(v, jax.core.Tracer):
+            return True
+        return not bool(np.all(np.asarray(v, float) == -np.inf))
 
     @property
     def entrains_air(self) -> bool:

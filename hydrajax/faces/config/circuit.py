@@ -11,6 +11,7 @@ together, before anything compiles.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from ..._checks import ParameterError
@@ -54,6 +55,9 @@ def _quantities(table: dict, params: dict, key: str, out: _Lines, *, skip=()) ->
                                      + ", ".join(sorted(set(params) | set(skip))))
             continue
         unit = params[name][0]
+        if name == "vapour_pressure" and raw == "none":
+            values[name] = -math.inf  # no cavitation floor (the thesis's chambers)
+            continue
         try:
             values[name] = to_si(raw, unit)
         except QuantityError as err:
