@@ -29,6 +29,16 @@ def registry() -> pint.UnitRegistry:
         return pint.UnitRegistry()
 
 
+def same_unit(a: str, b: str) -> bool:
+    """Whether units ``a`` and ``b`` are the same unit (``"m^3/(s Pa)"`` and
+    ``"m^3/s/Pa"``), not merely of one dimension (``"m"`` and ``"mm"`` are not)."""
+    ureg = registry()
+    try:
+        return abs(float(ureg.Quantity(1.0, a).to(b).magnitude) - 1.0) < 1e-12
+    except Exception:  # pint raises several unrelated types (undefined, incompatible)
+        return False
+
+
 class QuantityError(ValueError):
     """A value could not be read as a quantity in the expected unit."""
 

@@ -95,6 +95,12 @@ BAD = [
      + ", ".join(analysis_names())),
     ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "metrics", file = "a", metrics = ["q_rms"], x = "f" }]',
      "outputs.figures[0].x: an axis name or result variable (got 'f')"),
+    ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "metrics", file = "a", metrics = ["q_rms"], '
+                         'x = "frequency", select = { gap = 1 } }]',
+     "outputs.figures[0].select.gap: an axis name (lap, frequency)"),
+    ('traces = ["Q_L"]', 'traces = ["Q_L"]\nfigures = [{ kind = "metrics", file = "a", metrics = ["q_rms"], '
+                         'x = "frequency", lines = "lap", select = { lap = "1 mm" } }]',
+     "outputs.figures[0].select.lap: an axis other than the figure's lines"),
     # float64 resolves 2.2e-16; a step's error estimate carries tens of that in rounding
     ("rtol = 1e-8", "rtol = 1e-17", "solver.rtol: expected >= 2.2e-16 (got 1e-17): float64 does "
                                     "not represent relative differences below ε = 2.2e-16"),

@@ -21,7 +21,9 @@ class DirectionalValve(AbstractElement):
         into A: Q_S,1 − Q_R,1    into B: Q_S,2 − Q_R,2
         into P: −(Q_S,1 + Q_S,2) into T: Q_R,1 + Q_R,2          (4.3)
 
-    so the valve stores no fluid (its four flows sum to zero).
+    so the valve stores no fluid (its four flows sum to zero). Outputs: the
+    spool x_v, the flows into A and B and out of P and into T, and the load
+    flow Q_L = (Q_A − Q_B)/2, the thesis's (Q_1 + Q_2)/2 (Q_1 = Q_A, Q_2 = −Q_B).
 
     Attributes:
         ports: the nodes at (P, T, A, B).
@@ -46,8 +48,9 @@ class DirectionalValve(AbstractElement):
 
     def outputs(self, t, pressures, z):
         q_s, q_r = self.land_flows(t, pressures)
-        return {"x_v": self.command(t), "Q_A": q_s[0] - q_r[0], "Q_B": q_s[1] - q_r[1],
+        q_a, q_b = q_s[0] - q_r[0], q_s[1] - q_r[1]
+        return {"x_v": self.command(t), "Q_A": q_a, "Q_B": q_b, "Q_L": (q_a - q_b) / 2,
                 "Q_P": jnp.sum(q_s), "Q_T": jnp.sum(q_r)}
 
     output_units: ClassVar[dict] = {"x_v": "m", "Q_A": "m^3/s", "Q_B": "m^3/s",
-                                    "Q_P": "m^3/s", "Q_T": "m^3/s"}
+                                    "Q_L": "m^3/s", "Q_P": "m^3/s", "Q_T": "m^3/s"}

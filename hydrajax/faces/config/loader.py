@@ -307,7 +307,15 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
     models = []
     for name, m in cfg.models.items():
         over = _section_values(m.parameters, table, f"models.{name}.parameters", errors)
-        models.append(ModelSpec(name, builders[name], over))
+        links = {}
+        for target, source in m.from_derived.items():
+            model, dot, quantity = source.partition(".")
+            if not dot or not model or not quantity:
+                errors.add(f"models.{name}.from_derived.{target}",
+                           f"MODEL.QUANTITY, a derived quantity of another model (got {source!r})")
+                continue
+            links[target] = (model, quantity)
+        models.append(ModelSpec(name, builders[name], over, links))
     axes = []
     seen_paths: dict[str, str] = {}
     names = set()
@@ -437,13 +445,14 @@ def _check_outputs(spec: SweepSpec, cfg: SweepConfig, errors: _Errors) -> None:
                 errors.add(f"{key}.x", f"an axis name or result variable{dims} (got {f.x!r})")
             if f.lines is not None and f.lines not in axis_names:
                 errors.add(f"{key}.lines", f"an axis name ({', '.join(axis_names)}) (got {f.lines!r})")
-        else:
-            if f.output not in spec.traces:
-                errors.add(f"{key}.output", f"one of outputs.traces ({', '.join(spec.traces)}) "
-                                            f"(got {f.output!r})")
-            for name in f.select:
-                if name not in axis_names:
-                    errors.add(f"{key}.select.{name}", f"an axis name ({', '.join(axis_names)})")
+            if f.lines is not None and f.lines in f.select:
+                errors.add(f"{key}.select.{f.lines}", "an axis other than the figure's lines")
+        elif f.output not in spec.traces:
+            errors.add(f"{key}.output", f"one of outputs.traces ({', '.join(spec.traces)}) "
+                                        f"(got {f.output!r})")
+        for name in f.select:
+            if name not in axis_names:
+                errors.add(f"{key}.select.{name}", f"an axis name ({', '.join(axis_names)})")
 
 
 def axis_value(spec: SweepSpec, axis_name: str, value):

@@ -65,6 +65,9 @@ class ModelConfig(Strict):
     #: for ``builder = "circuit"``: a circuit file (relative to this file) or an
     #: inline ``[circuit]`` table (read by :mod:`.circuit`)
     circuit: StrictStr | dict | None = None
+    #: parameters of this model set per scenario from another model's derived
+    #: quantities: ``"path" = "MODEL.QUANTITY"``
+    from_derived: dict[StrictStr, StrictStr] = {}
 
 
 class RangeConfig(Strict):
@@ -103,13 +106,15 @@ class SensitivityConfig(Strict):
 
 class MetricsFigureConfig(Strict):
     """A figure of metrics against an axis or derived variable, one line per
-    entry of another axis."""
+    entry of another axis, at the entries of the axes named in ``select`` (axis
+    name → value; the other axes' points all plotted)."""
 
     kind: Literal["metrics"]
     file: StrictStr = Field(pattern=r"^[A-Za-z0-9_.-]+$")
     metrics: list[StrictStr] = Field(min_length=1)
     x: StrictStr
     lines: StrictStr | None = None
+    select: dict[StrictStr, Quantity] = {}
     logx: StrictBool = False
     logy: StrictBool = False
     title: StrictStr | None = None

@@ -45,8 +45,10 @@ def _selected(ds, select: dict):
     return sub
 
 
-def metrics_figure(ds, fig_cfg, out_dir: Path) -> list[Path]:
-    """Metrics against ``x``, one line per entry of ``lines`` (and per metric)."""
+def metrics_figure(ds, fig_cfg, out_dir: Path, select: dict | None = None) -> list[Path]:
+    """Metrics against ``x``, one line per entry of ``lines`` (and per metric), at
+    the ``select``-ed entries of other axes."""
+    ds = _selected(ds, select or {})
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     styles = ["-o", "--s", ":^", "-.v"]
@@ -106,10 +108,10 @@ def make_figures(ds, loaded, out_dir: Path) -> list[Path]:
     spec = loaded.spec
     paths = []
     for fig_cfg in loaded.config.outputs.figures:
+        select = {k: axis_value(spec, k, v) for k, v in fig_cfg.select.items()}
         if fig_cfg.kind == "metrics":
-            paths += metrics_figure(ds, fig_cfg, out_dir)
+            paths += metrics_figure(ds, fig_cfg, out_dir, select)
         else:
-            select = {k: axis_value(spec, k, v) for k, v in fig_cfg.select.items()}
             paths += trace_figure(ds, fig_cfg, out_dir, select, [m.name for m in spec.models])
     for name in spec.analyses:
         if name in ANALYSIS_FIGURES:

@@ -25,6 +25,7 @@ from ...io.json_files import write_json
 from ...kernel import Status
 from ...kernel.program_cache import compile_program
 from ...kernel.status import describe as describe_status
+from ...units import same_unit
 from .analyses import ANALYSES, apply_analyses
 from .grid import Grid, expand
 from .metrics import AbstractSystemMetric, get_metric
@@ -39,6 +40,7 @@ from .scenario import (
     structure,
     variable_info,
     varying_paths,
+    with_derived,
 )
 from .spec import SweepSpec, SweepSpecError
 from .store import WorkStore, output_lock, write_results
@@ -129,13 +131,14 @@ def _batched_params(spec: SweepSpec, grid: Grid, model) -> dict:
     p = dict(spec.parameters)
     p.update(model.overrides)
     p.update(grid.values)
-    return p
+    return with_derived(spec, model, p, lambda src: _batched_params(spec, grid, src))
 
 
 def validate(spec: SweepSpec, grid: Grid) -> None:
     """Concrete checks on every scenario at once, before compiling.
 
     Raises :class:`SweepSpecError`."""
+    _validate_from_derived(spec, grid)
     names = set()
     for m in spec.models:
         builder = get_model(m.builder)
@@ -157,6 +160,40 @@ def validate(spec: SweepSpec, grid: Grid) -> None:
             base = spec.parameters.get(path, grid.values.get(path))
             if base is None or isinstance(base, bool):
                 raise SweepSpecError("sensitivities", f"{path} is not a continuous parameter of this sweep")
+
+
+def _validate_from_derived(spec: SweepSpec, grid: Grid) -> None:
+    """Each ``from_derived`` entry names a parameter of its model that nothing else
+    sets, and a derived quantity of another model (one without such entries of its
+    own) in the parameter's unit."""
+    by_name = {m.name: m for m in spec.models}
+    for m in spec.models:
+        table = get_model(m.builder).parameters
+        for path, (source, name) in m.from_derived.items():
+            key = f"models.{m.name}.from_derived.{path}"
+            if path not in table:
+                raise SweepSpecError(key, f"a parameter of model {m.name!r} (got {path!r})")
+            if path in grid.values or path in m.overrides:
+                raise SweepSpecError(key, f"{path} is also set by "
+                                          f"{'an axis' if path in grid.values else 'the model'}"
+                                          "; give it one source")
+            src = by_name.get(source)
+            if src is None or src is m:
+                raise SweepSpecError(key, f"MODEL.QUANTITY with MODEL another model of this "
+                                          f"sweep, one of {sorted(set(by_name) - {m.name})} "
+                                          f"(got {source}.{name})")
+            if src.from_derived:
+                raise SweepSpecError(key, f"model {source!r} sets parameters from derived "
+                                          "quantities itself; take them from a model that "
+                                          "does not")
+            derived = get_model(src.builder).derived(_batched_params(spec, grid, src))
+            if name not in derived:
+                raise SweepSpecError(key, f"a derived quantity of model {source!r}, one of "
+                                          f"{sorted(derived)} (got {name!r})")
+            unit = table[path].unit
+            if not same_unit(derived[name].unit, unit):
+                raise SweepSpecError(key, f"{source}.{name} is in {derived[name].unit}; "
+                                          f"{path} expects {unit}")
 
 
 def plan_sweep(spec: SweepSpec, chunk_size: int | None = None, devices: int | None = None) -> SweepPlan:

@@ -161,9 +161,23 @@ def _output_units(spec):
     return out
 
 
+def with_derived(spec, model, p, params_of):
+    """``p`` with ``model.from_derived`` applied: each path set to the named derived
+    quantity of its source model, whose parameters are ``params_of(source)``."""
+    if not model.from_derived:
+        return p
+    p = dict(p)
+    by_name = {m.name: m for m in spec.models}
+    for path, (source, name) in model.from_derived.items():
+        src = by_name[source]
+        p[path] = get_model(src.builder).derived(params_of(src))[name].value
+    return p
+
+
 def _model_params(spec, model, theta, fixed=None):
     """The parameters of ``model``: the spec's, its overrides, then ``theta``; with
-    ``fixed`` (keys of :func:`fixed_inputs`) their continuous values replaced."""
+    ``fixed`` (keys of :func:`fixed_inputs`) their continuous values replaced; then
+    its ``from_derived`` parameters."""
     p = dict(spec.parameters)
     p.update(model.overrides)
     if fixed is not None:
@@ -171,7 +185,7 @@ def _model_params(spec, model, theta, fixed=None):
         p.update({k: v for k, v in fixed.items() if not k.startswith("models.")})
         p.update({k[len(prefix):]: v for k, v in fixed.items() if k.startswith(prefix)})
     p.update(theta)
-    return p
+    return with_derived(spec, model, p, lambda src: _model_params(spec, src, theta, fixed))
 
 
 def _placeholder(spec):

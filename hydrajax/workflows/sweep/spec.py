@@ -33,11 +33,15 @@ class ModelSpec:
         builder: registered builder name (:func:`~.models.get_model`), or a builder
             made for one configuration (a circuit).
         overrides: parameter values [SI] for this model only, by path.
+        from_derived: parameters of this model set in every scenario from a derived
+            quantity of another model, path → (model name, derived name): e.g. a
+            circuit's excitation frequency from the Chapter 3 model's f/f_h.
     """
 
     name: str
     builder: object  # str or AbstractModelBuilder
     overrides: dict = dataclasses.field(default_factory=dict)
+    from_derived: dict = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,6 +169,7 @@ class SweepSpec:
         return {
             "parameters": {k: self.parameters[k] for k in sorted(self.parameters)},
             "models": [{"name": m.name, "overrides": m.overrides,
+                        "from_derived": {k: list(v) for k, v in sorted(m.from_derived.items())},
                         "builder": m.builder if isinstance(m.builder, str)
                         else m.builder.canonical()} for m in self.models],
             "axes": [dataclasses.asdict(a) for a in self.axes],

@@ -24,8 +24,8 @@ Both read every parameter of ``valve_cylinder`` plus:
 * ``initial.position`` x_p(0) [m] — an explicit start otherwise (default 0).
 
 The derived quantities written for every scenario add ω_h [rad/s] and ζ_h of
-eq. (3.9), the centred start −D/2 [m] and the stroke use D/S [1] (> 1: the
-piston cannot stay in the stroke).
+eq. (3.9), the centred start −D/2 [m], the stroke use D/S [1] (> 1: the
+piston cannot stay in the stroke) and the start x_p(0) the models use [m].
 """
 
 from __future__ import annotations
@@ -147,6 +147,9 @@ class _Ch3Family(AbstractOpenLoopFamily):
                                        "travel over half a period, eq. 3.3 at P_L = 0)", "−D/2")
         out["stroke_use"] = Derived(d / p["cylinder.stroke"], "1",
                                     "D/S: quasi-static travel over the stroke", "D/S")
+        out["initial_position"] = Derived(self.initial_position(p), "m",
+                                          "x_p(0): the centred start −D/2 clipped to the "
+                                          "stroke, or initial.position", "x_p(0)")
         return out
 
     def components(self, p):

@@ -17,12 +17,20 @@ class RelativeErrorOptions(MetricOptions):
         model: the model whose output is tested (thesis: the detailed nonlinear model).
         reference: the model in the denominator (thesis: the simplified model).
         order: ``2`` (rms) or ``"inf"`` (maximum).
+        reference_output: the reference model's output compared, where its name
+            differs (a circuit's ``"valve.Q_L"`` against a plant's ``"Q_L"``);
+            default ``output``.
     """
 
     output: str
     model: str
     reference: str
     order: Literal[2, "inf"]
+    reference_output: str | None = None
+
+    @property
+    def compared(self) -> str:
+        return self.output if self.reference_output is None else self.reference_output
 
 
 @register_metric("relative_error")
@@ -36,11 +44,11 @@ class RelativeError(AbstractMetric):
         return "1"
 
     def needs(self, opts):
-        return [(opts.model, opts.output), (opts.reference, opts.output)]
+        return [(opts.model, opts.output), (opts.reference, opts.compared)]
 
     def __call__(self, opts, signals):
         y = signals[(opts.model, opts.output)]
-        ref = signals[(opts.reference, opts.output)]
+        ref = signals[(opts.reference, opts.compared)]
         diff = jnp.abs(y - ref)
         if opts.order == "inf":
             return jnp.max(diff) / jnp.max(jnp.abs(ref))
@@ -48,7 +56,9 @@ class RelativeError(AbstractMetric):
 
     def describe(self, opts):
         p = "∞" if opts.order == "inf" else "2"
-        return f"e_{p} of {opts.output}: {opts.model} against {opts.reference}"
+        against = opts.reference if opts.reference_output is None else (
+            f"{opts.reference} ({opts.reference_output})")
+        return f"e_{p} of {opts.output}: {opts.model} against {against}"
 
     def symbol(self, opts):
         return "e_∞" if opts.order == "inf" else "e_2"
