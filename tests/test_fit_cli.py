@@ -239,7 +239,7 @@ def test_help_lists_every_command_without_importing_them():
 @pytest.mark.parametrize("name", list(COMMANDS))
 def test_each_command_module_registers_its_command_with_the_listed_help(name):
     parser = build_parser(name)
-    sub = next(a for a in parser._actions if a.dest == "command")
+    sub = next(a for a in parser._actions if a.dest == "subcommand")
     shown = {a.dest: a.help for a in sub._choices_actions}
     assert shown[name] == COMMANDS[name][1]
     assert sub.choices[name].description  # the command's own help, from its module
