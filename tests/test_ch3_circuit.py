@@ -134,6 +134,19 @@ def test_a_wrong_from_derived_entry_is_named(tmp_path, new, key, words):
     assert words in lines[0], lines[0]
 
 
+def test_a_from_derived_target_also_under_parameters_is_refused(tmp_path):
+    """A value under [parameters] for a parameter that a derived quantity sets would be
+    replaced without a word: refused, naming the entry and the other source."""
+    with pytest.raises(ConfigError) as err:
+        _spec_with(tmp_path, ("[parameters.initial]", '[parameters.elements]\n'
+                                                      '"cylinder.initial_position" = "-5 mm"\n\n'
+                                                      "[parameters.initial]"))
+    (line,) = str(err.value).splitlines()
+    assert line.startswith(f"{tmp_path / 'ch3_circuit.toml'}: models.nonlinear.from_derived."
+                           "elements.cylinder.initial_position: "), line
+    assert "also set under [parameters]" in line, line
+
+
 def test_a_from_derived_source_without_its_quantity_name_is_refused(tmp_path):
     with pytest.raises(ConfigError, match=r"models\.nonlinear\.from_derived\.elements\.cylinder"
                                           r"\.initial_position: MODEL\.QUANTITY"):

@@ -314,6 +314,11 @@ def _to_spec(cfg: SweepConfig, path: Path, text: str, errors: _Errors, smoke: bo
                 errors.add(f"models.{name}.from_derived.{target}",
                            f"MODEL.QUANTITY, a derived quantity of another model (got {source!r})")
                 continue
+            if target in given:  # defaults are in base too; only a value given here clashes
+                errors.add(f"models.{name}.from_derived.{target}",
+                           f"{target} is also set under [parameters], whose value the derived "
+                           "quantity would replace; give it one source")
+                continue
             links[target] = (model, quantity)
         models.append(ModelSpec(name, builders[name], over, links))
     axes = []
