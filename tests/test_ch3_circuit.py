@@ -1,6 +1,7 @@
 """The Chapter 3 study with the full model given as a circuit file
-(sweeps/ch3_circuit.toml, circuits/ch3_plant.toml): the same e_∞ and e_2 as
-sweeps/ch3_accuracy.toml scenario by scenario, the circuit's frequency and start
+(sweeps/ch3_circuit.toml, circuits/ch3_plant.toml): the same e_∞ and e_2, with
+variable and with constant chamber volumes, as sweeps/ch3_accuracy.toml scenario
+by scenario, the circuit's frequency and start
 taken from the simplified model's derived quantities (``from_derived``), and the
 errors a wrong ``from_derived`` entry gets.
 
@@ -57,13 +58,14 @@ def test_the_circuit_file_gives_chapter_3s_errors(both):
     tolerances (the change of e_∞ when both are divided by ten, benchmarks/NOTES.md).
     A 1 % change of β moves e_∞ here by far more than the 1e-4 allowed."""
     ref, (_, got) = both
-    for metric in ("e_inf", "e_2"):
+    for metric in ("e_inf", "e_2", "e_inf_cv", "e_2_cv"):
         a, b = ref[metric].values, got[metric].values
         assert np.array_equal(np.isnan(a), np.isnan(b)), metric
         ok = np.isfinite(a)
         assert ok.sum() >= 4, "too few scenarios inside the stroke to compare"
         np.testing.assert_allclose(b[ok], a[ok], rtol=1e-4, atol=0)
-    np.testing.assert_array_equal(got["status_nonlinear"].values, ref["status_nonlinear"].values)
+    for model in ("nonlinear", "nonlinear_cv"):
+        np.testing.assert_array_equal(got[f"status_{model}"].values, ref[f"status_{model}"].values)
     assert not np.array_equal(got["e_inf"].values[0], got["e_inf"].values[1])  # the sets differ
 
 
@@ -141,10 +143,12 @@ def test_a_from_derived_target_also_under_parameters_is_refused(tmp_path):
         _spec_with(tmp_path, ("[parameters.initial]", '[parameters.elements]\n'
                                                       '"cylinder.initial_position" = "-5 mm"\n\n'
                                                       "[parameters.initial]"))
-    (line,) = str(err.value).splitlines()
-    assert line.startswith(f"{tmp_path / 'ch3_circuit.toml'}: models.nonlinear.from_derived."
-                           "elements.cylinder.initial_position: "), line
-    assert "also set under [parameters]" in line, line
+    lines = str(err.value).splitlines()  # one per model that takes it from the derived one
+    assert len(lines) == 2, lines
+    for line, model in zip(lines, ("nonlinear", "nonlinear_cv")):
+        assert line.startswith(f"{tmp_path / 'ch3_circuit.toml'}: models.{model}.from_derived."
+                               "elements.cylinder.initial_position: "), line
+        assert "also set under [parameters]" in line, line
 
 
 def test_a_from_derived_source_without_its_quantity_name_is_refused(tmp_path):

@@ -115,6 +115,30 @@ def test_shipped_circuit_reads_and_its_valve_is_the_chapter3_land_model():
     assert float(q[3]) == pytest.approx(-alpha * 8e-3 * np.sqrt(dp), rel=1e-9)
 
 
+def test_a_constant_volume_cylinder_keeps_its_chamber_volumes(tmp_path):
+    """``constant_volume`` (eq. 3.6) freezes V_i at V_i0; by default V_1 = V_10 + A_1 x_p
+    and V_2 = V_20 − A_2 x_p (eq. 2.6). It is an on/off option of the file, and a sweep
+    parameter by path, fixed for the whole sweep."""
+    text = Path("sweeps/circuits/ch3_plant.toml").read_text()
+    netlist, _ = read_circuit_file("sweeps/circuits/ch3_plant.toml")
+    assert netlist.switches()["elements.cylinder.constant_volume"][0] is False
+    v0, a, x = 20e-6, 5.8e-4, 0.01
+    for frozen, expected in ((False, (v0 + a * x, v0 - a * x)), (True, (v0, v0))):
+        c = netlist.build({"elements.cylinder.constant_volume": frozen})
+        y = c.initial_state().at[c.state_index("cylinder.x_p")].set(x)
+        np.testing.assert_allclose(np.asarray(c.node_volumes(y)), expected, rtol=1e-12)
+        assert bool(c.out_of_stroke(y.at[c.state_index("cylinder.x_p")].set(0.03))) != frozen
+    path = tmp_path / "plant.toml"
+    path.write_text(text.replace('kind = "cylinder"', 'kind = "cylinder"\nconstant_volume = 1'))
+    with pytest.raises(ConfigError) as err:
+        read_circuit_file(path)
+    assert (f"{path}: circuit.elements.cylinder.constant_volume: expected true or false "
+            "(got 1)") in str(err.value)
+    path.write_text(text.replace('kind = "cylinder"', 'kind = "cylinder"\nconstant_volume = true'))
+    frozen, _ = read_circuit_file(path)
+    assert frozen.build().elements["cylinder"].cylinder.constant_volume
+
+
 def test_circuit_sweep_runs_from_the_command_line(tmp_path):
     """The shipped supply-side sweep, smoke-sized: every scenario succeeds, and
     the minimum supply pressure lies below the relief valve's cracking pressure

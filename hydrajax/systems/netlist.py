@@ -108,7 +108,8 @@ def _cylinder(ports, v, static, fluid, command):
         jnp.stack([v["area_A"], v["area_B"]], axis=-1),
         jnp.stack([v["volume_A"], v["volume_B"]], axis=-1), v["stroke"], None,
         v["leakage_coefficient"], v["coulomb_friction"], v["viscous_friction"],
-        v["friction_velocity"], v["stribeck_friction"], v["stribeck_velocity"])
+        v["friction_velocity"], v["stribeck_friction"], v["stribeck_velocity"],
+        constant_volume=static["constant_volume"])
     return CylinderActuator(ports, cyl, MassSpringDamper(v["mass"], v["damping"], v["stiffness"]),
                             Constant(v["force"]), v["initial_position"], v["initial_velocity"])
 
@@ -205,7 +206,8 @@ KINDS: dict[str, Kind] = {
         "stiffness": ("N/m", 0.0, "k, load stiffness"),
         "force": ("N", 0.0, "constant external force along +x_p (gravity: −m g)"),
         "initial_position": ("m", 0.0, "x_p(t0) from mid-stroke"),
-        "initial_velocity": ("m/s", 0.0, "v_p(t0)")}, _cylinder),
+        "initial_velocity": ("m/s", 0.0, "v_p(t0)")}, _cylinder,
+        static={"constant_volume": (bool, False)}),
     "motor": Kind(HydraulicMotor, {
         "displacement": ("m^3/rad", NEEDED, "D"),
         "inertia": ("kg m^2", NEEDED, "J, motor plus load"),
@@ -352,9 +354,17 @@ class Netlist:
                 table[f"{prefix}.{k}"] = (unit, val, what)
         return table
 
+    def switches(self) -> dict[str, tuple[bool, str]]:
+        """Every on/off option of an element by path (``elements.cylinder.constant_volume``)
+        → (value in this netlist, what it is): structural, so fixed for a whole sweep."""
+        return {f"elements.{e}.{k}": (spec.static.get(k, default), f"{spec.kind} {e}: {k}")
+                for e, spec in self.elements.items()
+                for k, (typ, default) in KINDS[spec.kind].static.items() if typ is bool}
+
     def build(self, values: Mapping[str, object] | None = None) -> Circuit:
-        """The circuit, with ``values`` (path → SI value, possibly traced)
-        replacing this netlist's values where given."""
+        """The circuit, with ``values`` (path → SI value, possibly traced; an on/off
+        option of :meth:`switches` → a bool) replacing this netlist's values where
+        given."""
         values = values or {}
 
         def get(path, default):
@@ -388,7 +398,10 @@ class Netlist:
                 command = make_signal(given(f"elements.{e}.command", spec.command_values))
             ports = tuple(spec.ports[r] for r in kind.port_roles)
             try:
-                elements[e] = kind.make(ports, v, spec.static, fluid, command)
+                static = {k: (bool(values.get(f"elements.{e}.{k}", spec.static.get(k, default)))
+                              if typ is bool else spec.static.get(k, default))
+                          for k, (typ, default) in kind.static.items()}
+                elements[e] = kind.make(ports, v, static, fluid, command)
             except ParameterError as err:
                 raise ParameterError(f"elements.{e}: {err}") from None
         controllers = {}

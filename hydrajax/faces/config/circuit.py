@@ -184,7 +184,10 @@ def _element(name: str, entries, known: set, out: _Lines) -> ElementSpec | None:
     static = {}
     for opt, (typ, default) in kind.static.items():
         value = entries.get(opt, default)
-        if not (isinstance(value, typ) and not isinstance(value, bool) and value >= 1):
+        if typ is bool:
+            if not isinstance(value, bool):
+                out.add(f"{key}.{opt}", f"expected true or false (got {value!r})")
+        elif not (isinstance(value, typ) and not isinstance(value, bool) and value >= 1):
             out.add(f"{key}.{opt}", f"expected an integer >= 1 (got {value!r})")
         static[opt] = value
     skip = ("kind", *kind.port_roles, *kind.static, "command")

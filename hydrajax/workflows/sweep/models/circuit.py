@@ -38,6 +38,8 @@ class CircuitModelBuilder(AbstractModelBuilder):
         self.excitation, self.period = excitation, period
         table = {path: ParamSpec(unit, what, value)
                  for path, (unit, value, what) in netlist.parameters().items()}
+        table.update({path: ParamSpec("1", what, value, kind="bool")
+                      for path, (value, what) in netlist.switches().items()})
         if excitation is None:
             table["circuit.period"] = ParamSpec("s", "period of the time grid", period, lower=0.0)
         self.parameters = table
