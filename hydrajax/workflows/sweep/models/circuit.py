@@ -43,6 +43,7 @@ class CircuitModelBuilder(AbstractModelBuilder):
         if excitation is None:
             table["circuit.period"] = ParamSpec("s", "period of the time grid", period, lower=0.0)
         self.parameters = table
+        self._checked = {}  # consistency_errors by parameter values
 
     def __str__(self):
         return f"circuit {self.source}"
@@ -64,6 +65,17 @@ class CircuitModelBuilder(AbstractModelBuilder):
         return 1.0 / params["circuit.period"]
 
     def consistency_errors(self, params):
+        # A sweep is validated when its configuration is read and again when it is
+        # planned; building the circuit per scenario is most of that time (about
+        # 20 ms each), so the answer for the same values is kept.
+        key = tuple(sorted((k, v) if isinstance(v, bool) or v is None else
+                           (k, np.asarray(v).dtype.str, np.shape(v), np.asarray(v).tobytes())
+                           for k, v in params.items()))
+        if key not in self._checked:
+            self._checked[key] = self._consistency_errors(params)
+        return self._checked[key]
+
+    def _consistency_errors(self, params):
         if self.excitation is None and params.get("circuit.period") is None:
             return [("circuit.period", "expected the period of the time grid [s]: give the "
                                        "circuit an excitation (a valve with a sine command) "
