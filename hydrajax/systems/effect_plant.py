@@ -24,6 +24,11 @@ the baseline:
   ``spool_lag=False`` the flow sees x_cmd − τ ẋ_cmd, the first-order
   expansion of the lag in τ (the same derivative at τ = 0, and exactly the
   baseline at τ = 0). The fifth state is constant unless it is integrated.
+  ``spool_lag`` is an array, not part of a compiled program's structure: the
+  plant with and without the lag shares one program (a diagnosis compiles its
+  fit once for every candidate, the lag's refit included), and both spool
+  forms are evaluated, the flag selecting one (``jnp.where``: the selected
+  form's values and derivatives, exactly).
 
 The valve (:class:`~hydrajax.components.LappedLeakyValve`: lap and leakage
 opening), the chambers' fluid (:class:`~hydrajax.components.circuit.Fluid`
@@ -58,6 +63,11 @@ from .circuit import Circuit
 from .valve_cylinder import swap_state_order, valve_cylinder_circuit
 
 
+def _concrete_true(flag) -> bool:
+    """``flag`` is known (not traced) and true."""
+    return not isinstance(flag, jax.core.Tracer) and bool(np.any(np.asarray(flag)))
+
+
 class EffectPlant(AbstractSystem):
     """Baseline plant plus the diagnosis library's candidate effects (module doc).
 
@@ -78,7 +88,8 @@ class EffectPlant(AbstractSystem):
         air_pressure_floor: P_floor [Pa] (> 0), pressure below which the air term
             is frozen (keeps β_eff finite near P = 0).
         spool_time_constant: τ [s] (>= 0).
-        spool_lag: the flow sees the lagged spool (static; see module doc).
+        spool_lag: the flow sees the lagged spool (a bool array, an input of compiled
+            programs; see module doc).
         spool_motion: x_s(t) of the lag, set by :meth:`prepared` (not a
             parameter; ``None`` until then).
         initial_position: x_p(0) [m]; initial_velocity: ẋ_p(0) [m/s];
@@ -102,7 +113,7 @@ class EffectPlant(AbstractSystem):
     air_content: ArrayLike = 0.0
     air_pressure_floor: ArrayLike = 1e5
     spool_time_constant: ArrayLike = 0.0
-    spool_lag: bool = eqx.field(static=True, default=False)
+    spool_lag: ArrayLike = eqx.field(default=False, converter=lambda v: jnp.asarray(v, bool))
     initial_position: ArrayLike = 0.0
     initial_velocity: ArrayLike = 0.0
     initial_pressures: ArrayLike = (0.0, 0.0)
@@ -131,7 +142,7 @@ class EffectPlant(AbstractSystem):
         nonnegative(n, "air_content", self.air_content, "1")
         positive(n, "air_pressure_floor", self.air_pressure_floor, "Pa")
         nonnegative(n, "spool_time_constant", self.spool_time_constant, "s")
-        if self.spool_lag:
+        if _concrete_true(self.spool_lag):
             positive(n, "spool_time_constant", self.spool_time_constant, "s")
         stroke = self.cylinder.stroke
         check(n, "initial_position", self.initial_position, "m",
@@ -157,22 +168,27 @@ class EffectPlant(AbstractSystem):
         return valve_cylinder_circuit(self.valve(), self.cylinder, self.load, self.supply,
                                       Constant(spool_position), fluid=self.fluid())
 
-    def _integrates_lag(self):
-        return self.spool_lag and self.spool_motion is None
+    def _lag_time_constant(self):
+        """τ where the lag is on, 1 s where it is off (the unselected form stays finite,
+        and so do its derivatives)."""
+        return jnp.where(self.spool_lag, self.spool_time_constant, 1.0)
 
     def prepared(self):
-        """With ``spool_lag`` and a spline command: the exact lag response as ``spool_motion``."""
-        if self.spool_lag and isinstance(self.command, CubicSplineSignal):
-            motion = LaggedSpline.of(self.command, self.spool_time_constant)
+        """With a non-periodic spline command: the exact lag response as ``spool_motion``
+        (used where ``spool_lag`` is on; any other command integrates the lag)."""
+        if isinstance(self.command, CubicSplineSignal) and not self.command.periodic:
+            motion = LaggedSpline.of(self.command, self._lag_time_constant())
             return eqx.tree_at(lambda p: p.spool_motion, self, motion, is_leaf=lambda x: x is None)
         return self
 
     def effective_spool(self, t, y):
-        if self.spool_lag:  # the lag is linear: the lagged x_cmd is K times the lagged u
-            return y[4] if self.spool_motion is None else self.command_gain * self.spool_motion(t)
+        """The spool position the flow sees: the lagged spool where ``spool_lag`` is on
+        (the lag is linear: the lagged x_cmd is K times the lagged u), else
+        x_cmd − τ ẋ_cmd."""
         xc, dxc = jax.jvp(self.commanded_spool, (jnp.asarray(t, float),),
                           (jnp.ones_like(t, float),))
-        return xc - self.spool_time_constant * dxc
+        lagged = y[4] if self.spool_motion is None else self.command_gain * self.spool_motion(t)
+        return jnp.where(self.spool_lag, lagged, xc - self.spool_time_constant * dxc)
 
     def commanded_spool(self, t):
         """x_cmd(t) = K u(t) [m]."""
@@ -189,9 +205,9 @@ class EffectPlant(AbstractSystem):
     def vector_field(self, t, y):
         xv = self.effective_spool(t, y)
         rates = swap_state_order(self.circuit(xv).vector_field(t, swap_state_order(y[:4])))
-        if self._integrates_lag():
-            tau = jnp.where(self.spool_time_constant > 0, self.spool_time_constant, 1.0)
-            dxs = (self.commanded_spool(t) - y[4]) / tau
+        if self.spool_motion is None:  # the lag integrated where it is on
+            tau = jnp.where(self.spool_time_constant > 0, self._lag_time_constant(), 1.0)
+            dxs = jnp.where(self.spool_lag, (self.commanded_spool(t) - y[4]) / tau, 0.0)
         else:
             dxs = jnp.zeros(())
         return jnp.concatenate([rates, jnp.reshape(dxs, (1,))])

@@ -410,7 +410,10 @@ class _SegmentedStates(eqx.Module):
     outputs: tuple[str, ...] = eqx.field(static=True, default=())
 
     def __call__(self, model, segment_times):
-        dyn, static = eqx.partition(model, eqx.is_inexact_array)
+        # inexact leaves carry tangents; other arrays (e.g. the plant's spool_lag flag)
+        # are inputs without tangents; the rest is static
+        dyn, rest = eqx.partition(model, eqx.is_inexact_array)
+        fixed, static = eqx.partition(rest, eqx.is_array)
         k = segment_times.shape[0]
         flat, treedef = jax.tree_util.tree_flatten_with_path(dyn)
         seg = [i for i, (path, _) in enumerate(flat)
@@ -421,8 +424,8 @@ class _SegmentedStates(eqx.Module):
                                  f"of shape ({k - 1}, 4); got None")
         seg = seg[0] if seg else None
 
-        def states(leaves_, times):
-            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static)
+        def states(leaves_, fixed_, times):
+            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), fixed_, static)
             return _segment_states_run(m, times, self.substeps, k)
 
         def assemble(ys):
@@ -434,10 +437,11 @@ class _SegmentedStates(eqx.Module):
             jumps = ys[:-1, length][:, cols] - ys[1:, 0][:, cols]
             return jnp.concatenate([samples, jumps], axis=0)
 
-        def read_outputs(leaves_, ys, times):
+        def read_outputs(leaves_, fixed_, ys, times):
             """(rows, outputs): the plant outputs at the samples, then 0 on the
             continuity rows."""
-            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static).prepared()
+            m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), fixed_,
+                            static).prepared()
             at = jax.vmap(jax.vmap(lambda t_, y_: jnp.stack([m.outputs(t_, y_)[nm]
                                                              for nm in self.outputs])))
             vals = at(times, ys)
@@ -446,22 +450,22 @@ class _SegmentedStates(eqx.Module):
                                        vals[-1, length:]], axis=0)[:self.rows]
             return jnp.concatenate([samples, jnp.zeros((k - 1, len(self.outputs)))], axis=0)
 
-        def channel(leaves_, ys, times):
+        def channel(leaves_, fixed_, ys, times):
             out = assemble(ys)
             if self.outputs:
-                out = jnp.concatenate([out, read_outputs(leaves_, ys, times)], axis=1)
+                out = jnp.concatenate([out, read_outputs(leaves_, fixed_, ys, times)], axis=1)
             return out
 
         @jax.custom_jvp
-        def run(leaves_, times):
-            return channel(leaves_, states(leaves_, times)[0], times)
+        def run(leaves_, fixed_, times):
+            return channel(leaves_, fixed_, states(leaves_, fixed_, times)[0], times)
 
         def rule(primals, tangents):
-            leaves_, times = primals
-            t_leaves, _ = tangents
+            leaves_, fixed_, times = primals
+            t_leaves, _, _ = tangents
             zero = jax.custom_derivatives.SymbolicZero
             moving = [i for i, t in enumerate(t_leaves) if not isinstance(t, zero) and i != seg]
-            ys, y0 = states(leaves_, times)
+            ys, y0 = states(leaves_, fixed_, times)
             t_ys = jnp.zeros_like(ys)
             if moving:
                 sizes = [int(np.size(leaves_[i])) for i in moving]
@@ -471,12 +475,12 @@ class _SegmentedStates(eqx.Module):
                     new = list(leaves_)
                     for i, part in zip(moving, jnp.split(v_, np.cumsum(sizes)[:-1])):
                         new[i] = part.reshape(jnp.shape(leaves_[i]))
-                    return states(new, times)[0]
+                    return states(new, fixed_, times)[0]
 
                 tv = jnp.concatenate([jnp.ravel(t_leaves[i]) for i in moving])
                 t_ys = t_ys + jax.jacfwd(of_v)(v) @ tv  # (K, L + 1, 5, nv) @ (nv,)
             if seg is not None and not isinstance(t_leaves[seg], zero):
-                m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), static)
+                m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), fixed_, static)
                 local = _segment_sensitivities(m, times, y0, self.substeps)  # (K, L+1, 5, 4)
                 t0 = jnp.concatenate([jnp.zeros((1, 4)), t_leaves[seg]], axis=0)
                 t_ys = t_ys + jnp.einsum("klsj,kj->kls", local, t0)
@@ -485,7 +489,7 @@ class _SegmentedStates(eqx.Module):
             if self.outputs:  # the outputs read the states and the model's leaves
                 dense = [jnp.zeros_like(leaves_[i]) if isinstance(t, zero) else t
                          for i, t in enumerate(t_leaves)]
-                o, t_o = jax.jvp(lambda lv, y_: read_outputs(lv, y_, times),
+                o, t_o = jax.jvp(lambda lv, y_: read_outputs(lv, fixed_, y_, times),
                                  (list(leaves_), ys), (dense, t_ys))
                 out, t_out = (jnp.concatenate([out, o], axis=1),
                               jnp.concatenate([t_out, t_o], axis=1))
@@ -493,7 +497,7 @@ class _SegmentedStates(eqx.Module):
             return jnp.where(ok, out, 0.0), jnp.where(ok, t_out, 0.0)
 
         run.defjvp(rule, symbolic_zeros=True)
-        out = run(leaves, segment_times)
+        out = run(leaves, fixed, segment_times)
         return jnp.where(jnp.isfinite(out), out, 0.0)
 
 

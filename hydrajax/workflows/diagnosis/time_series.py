@@ -165,18 +165,19 @@ def chosen_substeps(plant, data, rig, effects, sigma=None) -> tuple[int, dict]:
     off = pset.read(plant) if params else np.zeros(0)
     # the models the fits integrate: an effect with a refit variant (the spool lag
     # as a state) is refitted, and so checked, in that form, on its own
+    # (a variant has the start plant's structure: the same compiled check)
     shared, rows, alone, variants, j = ["baseline"], [off], [], [], 0
     for e in effects:
         values = [p.clip_start(p.off + CHECK_STRENGTH * p.typical if p.score else p.start)
                   for p in e.parameters]
+        row = off.copy()
+        row[j:j + len(values)] = values
         if e.refit_variant is None:
             shared.append(e.name)
-            rows.append(off.copy())
-            rows[-1][j:j + len(values)] = values
+            rows.append(row)
         else:
             alone.append(e.name)
-            variants.append((e.refit_variant(e.with_values(plant, values)), None,
-                             np.zeros((1, 0))))
+            variants.append((e.refit_variant(e.with_values(plant, values)), pset, row[None]))
         j += len(values)
     batches = [(plant, pset, np.stack(rows))] + variants
     n, tried, worst = _fewest_substeps(batches, data, sigma, stable_substeps(data, rig))
