@@ -30,6 +30,7 @@ from hydrajax.workflows.effect_search import (
     score_tests,
     search,
 )
+from hydrajax.workflows.effect_search import score as score_module
 from hydrajax.workflows.fitting import Channel, FitParameter, FitSettings, ParameterSet, fit
 
 N = 200
@@ -101,13 +102,24 @@ def _baseline(y, library):
     return base.model, pset, ch
 
 
-def test_score_is_the_exact_rss_fall_and_one_step_the_least_squares_coefficient():
+@pytest.mark.parametrize("jacobian", ["differentiated", "from_the_fit"])
+def test_score_is_the_exact_rss_fall_and_one_step_the_least_squares_coefficient(
+        jacobian, monkeypatch):
+    # "from_the_fit": the baseline fitted over the whole set with the effects held
+    # off, whose set_jacobian (the held columns included) the test reads (and
+    # nothing is differentiated again)
     y = _data({"bump": 0.08}, seed=1)
     model, pset, ch = _baseline(y, [BUMP, STEP, POLY])
     free = np.arange(len(pset)) < 2
     n_train = int(np.sum(~HELD))
+    given = None
+    if jacobian == "from_the_fit":
+        given = fit(Linear(), pset, [ch], FIT, free=free)
+        model = given.model
+        assert given.set_jacobian.shape == (N, len(pset))
+        monkeypatch.setattr(score_module, "_jacobian", None)
     rows = {s["effect"]: s for s in score_tests(model, pset, free, [BUMP, STEP, POLY], [ch],
-                                                n_train)}
+                                                n_train, fit=given)}
     rss_b, _ = _rss(y, [])
     s2 = rss_b / SIGMA**2 / (n_train - 2)  # the baseline's reduced chi2
     for name, cols in (("bump", ["bump"]), ("step", ["step"]), ("poly", ["sq", "cube"])):

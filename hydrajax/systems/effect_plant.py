@@ -184,11 +184,23 @@ class EffectPlant(AbstractSystem):
     def effective_spool(self, t, y):
         """The spool position the flow sees: the lagged spool where ``spool_lag`` is on
         (the lag is linear: the lagged x_cmd is K times the lagged u), else
-        x_cmd − τ ẋ_cmd."""
-        xc, dxc = jax.jvp(self.commanded_spool, (jnp.asarray(t, float),),
-                          (jnp.ones_like(t, float),))
-        lagged = y[4] if self.spool_motion is None else self.command_gain * self.spool_motion(t)
-        return jnp.where(self.spool_lag, lagged, xc - self.spool_time_constant * dxc)
+        x_cmd − τ ẋ_cmd. A ``lax.cond`` picks the form: only the chosen one is
+        evaluated (both under a ``vmap`` over the flag), and the spline look-up is
+        done once per evaluation rather than in every fused consumer (a 4000-row
+        record's RK4 solve at 8 steps per sample: 155–284 ms before, 84–92 ms;
+        ``benchmarks/NOTES.md``)."""
+        t = jnp.asarray(t, float)
+
+        def expansion():
+            xc, dxc = jax.jvp(self.commanded_spool, (t,), (jnp.ones_like(t),))
+            return xc - self.spool_time_constant * dxc
+
+        def lagged():
+            if self.spool_motion is None:
+                return y[4]
+            return self.command_gain * self.spool_motion(t)
+
+        return jax.lax.cond(self.spool_lag, lagged, expansion)
 
     def commanded_spool(self, t):
         """x_cmd(t) = K u(t) [m]."""

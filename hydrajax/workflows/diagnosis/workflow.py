@@ -228,7 +228,7 @@ def diagnose(model, base_params, effects, channels, masks, fit_settings, n_train
                 + f"; baseline reduced chi2 {float(base.reduced_chi2):.4g}")
         found = search(base.model, pset, free, effects, channels, masks, n_train,
                        refit_each(channels, refit_settings, prior=prior if use_prior else None),
-                       options, watch=_progress(say))
+                       options, watch=_progress(say), fit=base)
     ev0 = evaluate(base.model, channels, masks)
     where = locate(base.model) if locate is not None else []
     verdict, suspects = None, []

@@ -35,11 +35,16 @@ class Refit:
         fit: the :class:`FitResult` (converged, steps, estimates for reports).
         model: the refitted model in the search's form (the form ``pset`` reads),
             the effect set to its fitted values.
+        set_fit: ``fit`` when it is a fit of the search's parameter set on its
+            channels that gave ``model`` (:func:`fit_free`; ``None`` otherwise): the
+            next round's score test reads its Jacobian
+            (:attr:`~hydrajax.workflows.fitting.FitResult.set_jacobian`).
     """
 
     effect: Effect
     fit: FitResult
     model: object
+    set_fit: FitResult | None = None
 
 
 def refit_with(model, pset: ParameterSet, free, effect, channels, settings, start=None,
@@ -130,7 +135,7 @@ def refit_each(channels, settings, *, prior=None):
         for effect, row in candidates:
             r = refit_with(model, pset, free, effect, channels, settings,
                            start=None if row is None else row["one_step"], prior=prior)
-            out.append(Refit(effect, r, r.model))
+            out.append(Refit(effect, r, r.model, set_fit=r))
         return out
 
     return refit

@@ -86,7 +86,7 @@ def _theta_from_s(pset, s):
 
 
 def score_tests(model, pset: ParameterSet, free, effects, channels, n_train, *,
-                one_sided=False):
+                one_sided=False, fit=None):
     """Score statistic of every effect at strength 0 around the current ``model``.
 
     ``pset`` holds the baseline and the effects' parameters (:func:`full_parameters`),
@@ -102,11 +102,21 @@ def score_tests(model, pset: ParameterSet, free, effects, channels, n_train, *,
     (LM, known noise), ``score_scaled`` (LM over the current reduced χ²),
     ``dof``, ``p_value`` (of the scaled statistic), ``one_step`` (Gauss–Newton
     estimate of the effect's score parameters, θ units) and
-    ``reduced_chi2_baseline``."""
+    ``reduced_chi2_baseline``.
+
+    ``fit``: the :class:`~hydrajax.workflows.fitting.FitResult` that gave ``model``
+    (fitted to ``channels`` with the parameters of ``pset``, diagnostics on): its
+    residuals and :attr:`~hydrajax.workflows.fitting.FitResult.set_jacobian` are
+    those differentiated here, so none is computed again."""
     free = np.asarray(free, bool)
     theta = pset.read(model)
-    r, jac, s_now = (np.asarray(a) for a in _jacobian(model, pset, tuple(channels),
-                                                       jnp.asarray(theta)))
+    jac = None if fit is None else np.asarray(fit.set_jacobian)
+    if jac is not None and jac.shape[-1] == len(pset) and np.all(np.isfinite(jac)):
+        r = np.asarray(fit.residuals)
+        s_now = np.asarray(pset.s_from_theta(jnp.asarray(theta)))
+    else:
+        r, jac, s_now = (np.asarray(a) for a in _jacobian(model, pset, tuple(channels),
+                                                           jnp.asarray(theta)))
     jb = jac[:, free]
     rss_b = _rss_after_step(r, jb)
     dof_b = max(n_train - jb.shape[1], 1)

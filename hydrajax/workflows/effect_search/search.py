@@ -196,7 +196,7 @@ class SearchResult:
 
 
 def search(model, pset, free, candidates, channels, masks, n_train, refit,
-           options: SearchOptions = SearchOptions(), *, watch=None) -> SearchResult:
+           options: SearchOptions = SearchOptions(), *, watch=None, fit=None) -> SearchResult:
     """Run the loop (module doc) from the calibrated ``model``.
 
     Args:
@@ -211,17 +211,22 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
         options: :class:`SearchOptions`.
         watch: optional ``watch(stage, round)``, called with ``"scored"`` after the
             score tests and ``"refitted"`` after the refits and the choice (progress).
+        fit: the calibration's :class:`~hydrajax.workflows.fitting.FitResult` (that gave
+            ``model``, on ``channels``): the first round's score test reads its
+            Jacobian (:func:`.score.score_tests`), as later rounds read the added
+            effect's refit.
     """
     channels = tuple(channels)
     free = np.asarray(free, bool).copy()
-    current, current_fit = model, None
+    current, current_fit, scored_fit = model, None, fit
+    set_fits = {}
     remaining = list(candidates)
     added, rounds = [], []
     say = watch or (lambda stage, rnd: None)
     while remaining and len(rounds) < options.max_effects:
         ev = evaluate(current, channels, masks)
         scores = score_tests(current, pset, free, remaining, channels, n_train,
-                             one_sided=options.one_sided)
+                             one_sided=options.one_sided, fit=scored_fit)
         scores.sort(key=lambda s: -s["score_scaled"])
         sig = [s for s in scores if s["p_value"] < options.score_level]
         rnd = Round(len(rounds) + 1, ev, scores, [s["effect"] for s in sig],
@@ -243,6 +248,7 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
 
         def refit_and_compare(todo):
             for r in refit(current, pset, free, todo):
+                set_fits[r.effect.name] = r.set_fit
                 e2 = evaluate(r.model, channels, masks)
                 d_bic = bic(e2.chi2_train, k_now + len(r.effect.parameters), n_train,
                             options.noise) - bic_now
@@ -271,5 +277,6 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
         added.append(best.effect.name)
         free[effect_columns(pset, best.effect)] = True
         current, current_fit = best.model, best.fit
+        scored_fit = set_fits[best.effect.name]
         remaining = [e for e in remaining if e.name != best.effect.name]
     return SearchResult(added, rounds, current, current_fit, free)

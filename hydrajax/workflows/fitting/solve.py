@@ -184,6 +184,11 @@ class FitResult(eqx.Module):
         singular_values: of the column-normalised Jacobian, descending, (..., p).
         rank: numerical rank of the Jacobian.
         residuals: weighted residuals at the optimum, (..., n).
+        set_jacobian: ∂(residuals)/∂s at the optimum, s the scaled θ
+            (:meth:`ParameterSet.s_from_theta`), for every parameter of the fit's
+            set, held ones included (their columns at the held value), (..., n, p);
+            ``restricted`` keeps all of them. NaN without ``diagnostics``. The
+            score test of a search reads it instead of differentiating again.
         channel_rms: dict name -> rms of (prediction − observed) in the channel's unit.
         channel_residuals: dict name -> prediction − observed in the channel's unit.
         cost: ½ Σ r².
@@ -209,6 +214,7 @@ class FitResult(eqx.Module):
     singular_values: Array
     rank: Array
     residuals: Array
+    set_jacobian: Array
     channel_rms: dict
     channel_residuals: dict
     cost: Array
@@ -323,14 +329,22 @@ _inside_jit = eqx.filter_jit(_inside)
 
 
 def _diagnostics(pset, model, channels, theta, n, settings, free=None):
-    held = _held(free, theta)
     s_hat = pset.s_from_theta(_inside(pset, free, theta))
+    d = pset.dtheta_ds(theta)
 
     def f(s):
-        r = _residual_vector(pset, model, channels, held(pset.theta_from_s(s)))
-        return r, r
+        # a held entry sits at its value, moved along dθ/ds there: its column is the
+        # Jacobian at the held value too (the score test's), and is left out below
+        th = pset.theta_from_s(s) if free is None else jnp.where(
+            free, pset.theta_from_s(s), theta + d * (s - s_hat))
+        m = pset.insert(model, th)
+        raw = {c.name: c.raw_residuals(m) for c in channels}
+        r = jnp.concatenate([c.weighted(raw[c.name]).ravel() for c in channels])
+        return r, (r, raw)
 
-    jac, r = jax.jacfwd(f, has_aux=True)(s_hat)  # r: the residuals at theta, same pass
+    # r and the raw residuals at theta, same pass
+    set_jac, (r, raw) = jax.jacfwd(f, has_aux=True)(s_hat)
+    jac = set_jac if free is None else jnp.where(free[None, :], set_jac, 0.0)
     norms = jnp.sqrt(jnp.sum(jac * jac, axis=0))
     safe = jnp.where(norms > 0, norms, 1.0)
     jn = jac / safe[None, :]
@@ -343,7 +357,6 @@ def _diagnostics(pset, model, channels, theta, n, settings, free=None):
     null_share = jnp.sum(jnp.where(keep[None, :], 0.0, v * v), axis=1)
     identifiable = (null_share <= UNIDENTIFIABLE_SHARE) & (norms > 0)
     cov_s = cov_n / (safe[:, None] * safe[None, :])
-    d = pset.dtheta_ds(theta)
     cov = cov_s * d[:, None] * d[None, :]
     rank = jnp.sum(keep)
     chi2 = jnp.sum(r * r)
@@ -357,7 +370,7 @@ def _diagnostics(pset, model, channels, theta, n, settings, free=None):
     sd = jnp.where(identifiable & (var > 0), jnp.sqrt(jnp.maximum(var, 0.0)), 1.0)
     corr = jnp.where(identifiable[:, None] & identifiable[None, :],
                      cov / (sd[:, None] * sd[None, :]), jnp.nan)
-    return se, cov, corr, identifiable, sv / smax, rank, red
+    return se, cov, corr, identifiable, sv / smax, rank, red, set_jac, raw
 
 
 def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0,
@@ -376,18 +389,20 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
     fitted = pset.insert(model, theta)
     n = int(sum(np.prod(c.observed.shape) for c in channels))
     p = len(pset)
-    raw = {c.name: c.raw_residuals(fitted) for c in channels}
+    if diagnostics:  # the residuals come with the Jacobian (one simulation fewer)
+        se, cov, corr, ident, sv, rank, red, jac, raw = _diagnostics(
+            pset, model, channels, theta, n, settings, free)
+    else:
+        raw = {c.name: c.raw_residuals(fitted) for c in channels}
     rms = {k: jnp.sqrt(jnp.mean(v * v)) for k, v in raw.items()}
     r = jnp.concatenate([c.weighted(raw[c.name]).ravel() for c in channels])
-    if diagnostics:
-        se, cov, corr, ident, sv, rank, red = _diagnostics(pset, model, channels, theta, n,
-                                                           settings, free)
-    else:
+    if not diagnostics:
         nanp = jnp.full((p,), jnp.nan)
         se, cov, corr = nanp, jnp.full((p, p), jnp.nan), jnp.full((p, p), jnp.nan)
         ident, sv = jnp.ones((p,), bool) if free is None else jnp.asarray(free), nanp
         k = jnp.asarray(p) if free is None else jnp.sum(free)
         rank, red = k, jnp.sum(r * r) / jnp.maximum(n - k, 1)
+        jac = jnp.full((n, p), jnp.nan)
     code = sol.result._value
     return FitResult(
         names=pset.names, units=pset.units, channel_names=tuple(c.name for c in channels),
@@ -395,6 +410,7 @@ def _fit_core(model, pset: ParameterSet, channels, settings: FitSettings, theta0
         estimates=theta, initial=jnp.asarray(theta0, float), standard_errors=se,
         covariance=cov, correlation=corr, identifiable=ident,
         at_bound=pset.near_bound(theta), singular_values=sv, rank=rank, residuals=r,
+        set_jacobian=jac,
         channel_rms=rms, channel_residuals=raw, cost=0.5 * jnp.sum(r * r), reduced_chi2=red,
         num_residuals=n, result_code=code, num_steps=sol.stats["num_steps"],
         converged=code == 0, model=fitted)
