@@ -26,9 +26,8 @@ the baseline:
   baseline at τ = 0). The fifth state is constant unless it is integrated.
   ``spool_lag`` is an array, not part of a compiled program's structure: the
   plant with and without the lag shares one program (a diagnosis compiles its
-  fit once for every candidate, the lag's refit included), and both spool
-  forms are evaluated, the flag selecting one (``jnp.where``: the selected
-  form's values and derivatives, exactly).
+  fit once for every candidate, the lag's refit included); a ``lax.cond`` on
+  it evaluates the selected form alone (its values and derivatives, exactly).
 
 The valve (:class:`~hydrajax.components.LappedLeakyValve`: lap and leakage
 opening), the chambers' fluid (:class:`~hydrajax.components.circuit.Fluid`
