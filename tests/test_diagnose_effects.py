@@ -1,6 +1,7 @@
 """Effect library: every effect reduces exactly to the baseline at its off value, and each
 augmentation is the stated equation."""
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -178,6 +179,22 @@ def test_spool_lag_on_a_spline_is_the_integrated_lag_state():
     yb = np.asarray(hj.simulate(state, TS, ST).states)
     np.testing.assert_allclose(ya[:, 0], yb[:, 0], rtol=0, atol=1e-9)  # m
     np.testing.assert_allclose(ya[:, 2:4], yb[:, 2:4], rtol=0, atol=1.0)  # Pa
+
+
+def test_the_lags_refit_form_has_the_baseline_plants_structure():
+    # spool_lag is an input, not part of a compiled program's structure: the lag's
+    # refit shares the calibration's programs (equinox's filter_jit keys on this)
+    t = np.linspace(0.0, 0.3, 61)
+    spline = hj.components.inputs.CubicSplineSignal.through(t, np.asarray(jax.vmap(CMD)(t)))
+    eff = SYSTEM_EFFECTS["spool_dynamics"](RIG)
+    base = eff.with_values(RIG.plant(spline), [5e-3])
+    lag = eff.refit_variant(base)
+    assert bool(lag.spool_lag) and not bool(base.spool_lag)
+    for a, b in ((base, lag), (base.prepared(), lag.prepared())):
+        da, sa = eqx.partition(a, eqx.is_array)
+        db, sb = eqx.partition(b, eqx.is_array)
+        assert jax.tree_util.tree_structure(da) == jax.tree_util.tree_structure(db)
+        assert jax.tree_util.tree_structure(sa) == jax.tree_util.tree_structure(sb)
 
 
 def test_truth_plant_refuses_unknown_names():

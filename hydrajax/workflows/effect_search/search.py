@@ -137,6 +137,8 @@ class CandidateRefit:
         evaluation: misfit of ``model`` (:func:`.evaluation.evaluate`).
         delta_bic: BIC of the refit minus the current model's [-].
         delta_chi2_heldout: held-out χ² of the refit minus the current model's [-].
+        set_fit: :attr:`.refit.Refit.set_fit` (read by the next round's score test
+            when this candidate is added).
     """
 
     effect: Effect
@@ -145,6 +147,7 @@ class CandidateRefit:
     evaluation: Evaluation
     delta_bic: float
     delta_chi2_heldout: float
+    set_fit: FitResult | None = None
 
 
 @dataclasses.dataclass
@@ -219,7 +222,6 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
     channels = tuple(channels)
     free = np.asarray(free, bool).copy()
     current, current_fit, scored_fit = model, None, fit
-    set_fits = {}
     remaining = list(candidates)
     added, rounds = [], []
     say = watch or (lambda stage, rnd: None)
@@ -248,12 +250,12 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
 
         def refit_and_compare(todo):
             for r in refit(current, pset, free, todo):
-                set_fits[r.effect.name] = r.set_fit
                 e2 = evaluate(r.model, channels, masks)
                 d_bic = bic(e2.chi2_train, k_now + len(r.effect.parameters), n_train,
                             options.noise) - bic_now
                 rnd.refits[r.effect.name] = CandidateRefit(r.effect, r.fit, r.model, e2, d_bic,
-                                                           e2.chi2_heldout - ev.chi2_heldout)
+                                                           e2.chi2_heldout - ev.chi2_heldout,
+                                                           r.set_fit)
 
         refit_and_compare(todo)
         if options.refit_rest and not any(at_noise_floor(c.evaluation, options.noise_floor_z)
@@ -277,6 +279,6 @@ def search(model, pset, free, candidates, channels, masks, n_train, refit,
         added.append(best.effect.name)
         free[effect_columns(pset, best.effect)] = True
         current, current_fit = best.model, best.fit
-        scored_fit = set_fits[best.effect.name]
+        scored_fit = best.set_fit
         remaining = [e for e in remaining if e.name != best.effect.name]
     return SearchResult(added, rounds, current, current_fit, free)
