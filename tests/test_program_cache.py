@@ -163,3 +163,18 @@ def test_the_lock_goes_with_a_killed_process(tmp_path):
 def test_owner_record_missing_or_damaged_still_gives_a_message(tmp_path, bad):
     (tmp_path / OWNER).write_text(bad)
     assert _owner(tmp_path) == "which one is not recorded"
+
+
+def test_no_cache_in_a_process_that_enabled_the_cache(tmp_path, capsys):
+    # a long-lived process (a notebook, a service) enabled the cache before:
+    # --no-cache still compiles afresh and leaves the folder as it was
+    from hydrajax.faces import cli
+
+    cache = program_cache.enable(tmp_path / "cache")
+    stored = _files(cache)
+    assert cli.main(["run", str(TINY), "--out", str(tmp_path / "o"), "--no-figures",
+                     "--no-cache"]) == 0
+    (line,) = [x for x in capsys.readouterr().out.splitlines() if x.startswith("wall time:")]
+    assert "compiled, not cached: the cache is off" in line
+    assert program_cache.active_folder() is None
+    assert _files(cache) == stored

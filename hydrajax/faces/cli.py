@@ -103,7 +103,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.subcommand not in COMPILING:
         return int(args.func(args) or 0)
     devices.use_host_cores()
-    folder = None if args.no_cache else program_cache.enable()
+    if args.no_cache:  # compile afresh even where this process enabled a cache before
+        program_cache.disable()
+        folder = None
+    else:
+        folder = program_cache.enable()
     with program_cache.CacheUse() as use:
         code = int(args.func(args) or 0)
     if folder is not None and args.subcommand != "run":  # run's summary names its one program
