@@ -465,8 +465,6 @@ class _SegmentedStates(eqx.Module):
             t_leaves, _, _ = tangents
             zero = jax.custom_derivatives.SymbolicZero
             moving = [i for i, t in enumerate(t_leaves) if not isinstance(t, zero) and i != seg]
-            ys, y0 = states(leaves_, fixed_, times)
-            t_ys = jnp.zeros_like(ys)
             if moving:
                 sizes = [int(np.size(leaves_[i])) for i in moving]
                 v = jnp.concatenate([jnp.ravel(leaves_[i]) for i in moving])
@@ -475,10 +473,17 @@ class _SegmentedStates(eqx.Module):
                     new = list(leaves_)
                     for i, part in zip(moving, jnp.split(v_, np.cumsum(sizes)[:-1])):
                         new[i] = part.reshape(jnp.shape(leaves_[i]))
-                    return states(new, fixed_, times)[0]
+                    run_ = states(new, fixed_, times)
+                    return run_[0], run_
 
+                # the states come with their Jacobian: one simulation, not a second
+                # one for the primal
+                jac, (ys, y0) = jax.jacfwd(of_v, has_aux=True)(v)
                 tv = jnp.concatenate([jnp.ravel(t_leaves[i]) for i in moving])
-                t_ys = t_ys + jax.jacfwd(of_v)(v) @ tv  # (K, L + 1, 5, nv) @ (nv,)
+                t_ys = jac @ tv  # (K, L + 1, 5, nv) @ (nv,)
+            else:
+                ys, y0 = states(leaves_, fixed_, times)
+                t_ys = jnp.zeros_like(ys)
             if seg is not None and not isinstance(t_leaves[seg], zero):
                 m = eqx.combine(jax.tree_util.tree_unflatten(treedef, leaves_), fixed_, static)
                 local = _segment_sensitivities(m, times, y0, self.substeps)  # (K, L+1, 5, 4)
