@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from hydrajax.faces import cli
 from hydrajax.kernel import program_cache
 from hydrajax.workflows.sweep import output_lock
 from hydrajax.workflows.sweep.store import OWNER, RESULTS, _owner
@@ -168,8 +169,6 @@ def test_owner_record_missing_or_damaged_still_gives_a_message(tmp_path, bad):
 def test_no_cache_in_a_process_that_enabled_the_cache(tmp_path, capsys):
     # a long-lived process (a notebook, a service) enabled the cache before:
     # --no-cache still compiles afresh and leaves the folder as it was
-    from hydrajax.faces import cli
-
     cache = program_cache.enable(tmp_path / "cache")
     stored = _files(cache)
     assert cli.main(["run", str(TINY), "--out", str(tmp_path / "o"), "--no-figures",
