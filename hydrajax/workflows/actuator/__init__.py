@@ -20,6 +20,7 @@ from .data import (
     read_actuator_record as read_actuator_record,
 )
 from .model import (
+    DEFAULT_CANDIDATES as DEFAULT_CANDIDATES,
     EFFECTS as EFFECTS,
     baseline_parameters as baseline_parameters,
     build_system as build_system,

@@ -22,7 +22,7 @@ from ..._checks import ParameterError
 from ...io.schema import ConfigError, Strict, load
 from ..fitting import FitSettings
 from .data import ActuatorRecord, read_actuator_record
-from .model import EFFECTS
+from .model import DEFAULT_CANDIDATES, EFFECTS
 from .study import ActuatorStudy, ActuatorStudySettings, run_study
 
 #: The value of the configuration's ``kind`` key.
@@ -84,13 +84,14 @@ class SearchTable(Strict):
     Attributes:
         max_effects: most effects added, one per round (>= 0).
         bic_threshold: a candidate must lower the BIC by more than this [1] (> 0).
-        candidates: names of the effects tried (default: all of
-            :data:`~hydrajax.workflows.actuator.model.EFFECTS`).
+        candidates: names of the effects tried (any of
+            :data:`~hydrajax.workflows.actuator.model.EFFECTS`; default
+            :data:`~hydrajax.workflows.actuator.model.DEFAULT_CANDIDATES`).
     """
 
     max_effects: StrictInt = pydantic.Field(3, ge=0)
     bic_threshold: StrictFloat = pydantic.Field(2.0, gt=0)
-    candidates: tuple[str, ...] = tuple(EFFECTS)
+    candidates: tuple[str, ...] = DEFAULT_CANDIDATES
 
     @pydantic.field_validator("candidates")
     @classmethod

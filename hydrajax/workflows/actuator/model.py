@@ -2,8 +2,9 @@
 
 Parameters are the fields of
 :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`; the
-baseline fits ω, ζ, G, u_0, p_0, p_s, and each candidate effect adds one field
-that is exactly off at 0 (:data:`EFFECTS`, effect-search
+baseline fits ω, ζ, G, u_0, p_0, p_s, and each candidate effect adds its
+fields: a strength that is exactly off at 0 and, for the compliant load, the
+shape of its mode (:data:`EFFECTS`, effect-search
 :class:`~hydrajax.workflows.effect_search.Effect` s). The output is simulated from rest
 at the first sample with :func:`hydrajax.kernel.fixed_step.simulate_fixed_step`
 (RK4, ``substeps`` steps per sample).
@@ -21,10 +22,15 @@ from ..effect_search import Effect, EffectParameter
 from ..fitting import FitParameter
 
 
+def _parameter(symbol, field, lower, upper, start, unit, score=True):
+    """A field of the system, off at 0 (scale: the widest bound); ``score``: a strength."""
+    return EffectParameter(symbol, field, 0.0, lower, upper, max(abs(lower), abs(upper)),
+                           unit, start, score)
+
+
 def _effect(name, symbol, lower, upper, start, unit, description):
-    """A candidate: one field of the system, exactly off at 0 (scale: the widest bound)."""
-    return Effect(name, description, (EffectParameter(
-        symbol, name, 0.0, lower, upper, max(abs(lower), abs(upper)), unit, start),))
+    """A candidate: one field of the system of its own name, exactly off at 0."""
+    return Effect(name, description, (_parameter(symbol, name, lower, upper, start, unit),))
 
 
 #: The candidate effects, in report order: each sets the system field of its name.
@@ -45,14 +51,34 @@ EFFECTS = {e.name: e for e in (
             "pressure-dependent oil stiffness (entrained air)"),
     _effect("flow_saturation", "c", 0.0, 4.0, 0.01, "1/output unit**2",
             "the flow into the chamber saturates at 1/√c (supply or valve flow limit)"),
+    # the strength φ first (the one the score test and the reports read); the mode's
+    # frequency and damping matter only once φ > 0
+    Effect("load_compliance",
+           "a fraction of the moving mass on a spring and damper: a second mechanical mode",
+           (_parameter("phi", "compliant_mass_fraction", 0.0, 0.9, 0.2, "1"),
+            _parameter("omega_2", "compliance_frequency", 0.02, 1.5, 0.3, "rad/sample",
+                       score=False),
+            _parameter("zeta_2", "compliance_damping_ratio", 0.001, 1.0, 0.05, "1",
+                       score=False))),
 )}
 
 
-def effect_parameter(name: str, prefix: str = "") -> FitParameter:
-    """Effect ``name``'s value as a :class:`FitParameter` named after the effect, at
-    ``prefix`` + its field (the fits of the chosen structure)."""
-    (p,) = EFFECTS[name].parameters
-    return FitParameter(name, prefix + p.target, p.lower, p.upper, "linear", p.unit, p.typical)
+#: The candidates a study tries unless told otherwise: the one-field effects.
+#: ``load_compliance`` (a second mechanical mode) is tried only by name: on the
+#: benchmark record's selection window it fits the ringing by swapping the roles of
+#: the two modes, with φ and ζ₂ at their bounds (docs/fitting.md, "The oscillation
+#: after sample 390"), which is not an identification.
+DEFAULT_CANDIDATES = tuple(name for name, e in EFFECTS.items() if len(e.parameters) == 1)
+
+
+def effect_parameters(name: str, prefix: str = "") -> list[FitParameter]:
+    """Effect ``name``'s fields as :class:`FitParameter` s at ``prefix`` + the field (the
+    fits of the chosen structure): named after the effect when it has one field, else
+    ``effect.symbol``."""
+    parameters = EFFECTS[name].parameters
+    return [FitParameter(name if len(parameters) == 1 else f"{name}.{p.name}",
+                         prefix + p.target, p.lower, p.upper, "linear", p.unit, p.typical)
+            for p in parameters]
 
 
 BASELINE_FIELDS = ("natural_frequency", "damping_ratio", "input_gain", "input_offset",
@@ -188,10 +214,9 @@ def parameter_slot(parameter: FitParameter):
     return slot, lambda value: float(parameter.u_from_theta(value))
 
 
-def candidate_slot(effect: Effect):
-    """The slot of a candidate effect: value = lo + (hi − lo)(tanh u + 1)/2 over its
-    bounds, u = 0 at the middle; (slot, u of a value)."""
-    (p,) = effect.parameters
+def candidate_slot(p: EffectParameter):
+    """The slot of a candidate effect's parameter ``p``: value = lo + (hi − lo)(tanh u + 1)/2
+    over its bounds, u = 0 at the middle; (slot, u of a value)."""
     slot = (p.target, (p.lower + p.upper) / 2, (p.upper - p.lower) / 2, 0.0, 1.0)
     return slot, lambda value: float(np.arctanh(2.0 * (value - p.lower) / (p.upper - p.lower)
                                                 - 1.0))

@@ -65,6 +65,7 @@ from ..fitting.arx import OrderSelection, select_arx_orders
 from .data import ActuatorRecord
 from .model import (
     BASELINE_FIELDS,
+    DEFAULT_CANDIDATES,
     EFFECTS,
     ContinuedOutput,
     EffectSlots,
@@ -74,7 +75,7 @@ from .model import (
     baseline_parameters,
     build_system,
     candidate_slot,
-    effect_parameter,
+    effect_parameters,
     parameter_slot,
     simulate_output,
 )
@@ -93,7 +94,8 @@ class ActuatorStudySettings:
         bic_threshold: a candidate must lower the BIC by more than this [-] (> 0).
         damping_starts: ζ of the baseline starting points [-].
         frequency_factors: multiples of the spectral-peak frequency used as starts [-].
-        candidates: names of the effects tried (default all of :data:`EFFECTS`).
+        candidates: names of the effects tried (any of :data:`EFFECTS`; default
+            :data:`.model.DEFAULT_CANDIDATES`).
     """
 
     fit_samples: int
@@ -104,7 +106,7 @@ class ActuatorStudySettings:
     bic_threshold: float = 2.0
     damping_starts: tuple[float, ...] = (0.1, 0.3, 0.6)
     frequency_factors: tuple[float, ...] = (0.8, 1.0, 1.25)
-    candidates: tuple[str, ...] = tuple(EFFECTS)
+    candidates: tuple[str, ...] = DEFAULT_CANDIDATES
 
     def __post_init__(self):
         owner = "ActuatorStudySettings"
@@ -194,9 +196,12 @@ def _values(system) -> dict:
 
 
 def _slot_count(settings: ActuatorStudySettings) -> int:
-    """Effect slots of the selection-window fits: a round refits the effects added so
-    far and one candidate, at most ``max_effects`` in all."""
-    return max(settings.max_effects, 1)
+    """Effect slots of the selection-window fits, one per effect parameter: a round
+    refits the effects added so far and one candidate, at most ``max_effects`` effects
+    in all, so as many slots as the ``max_effects`` candidates with the most parameters
+    have."""
+    sizes = sorted((len(EFFECTS[c].parameters) for c in settings.candidates), reverse=True)
+    return max(sum(sizes[:settings.max_effects]), 1)
 
 
 def _slot_parameters(count: int) -> list[FitParameter]:
@@ -297,16 +302,16 @@ def _refit_in_one_call(record: ActuatorRecord, settings: ActuatorStudySettings):
         u_added = [to_u(v) for (_, (_, to_u)), v in zip(added, now[nb:])]
         held_off = ParameterSet(tuple(p for p, _ in added)).insert(
             model, jnp.zeros(len(added))) if added else model
-        starts, geometries = [], []
+        starts, geometries, free = [], [], []
         for effect, _ in candidates:
-            slot, to_u = candidate_slot(effect)
-            (p,) = effect.parameters
-            u = u_added + [to_u(p.start)]
+            slots = [candidate_slot(p) for p in effect.parameters]
+            u = u_added + [to_u(p.start) for p, (_, to_u) in zip(effect.parameters, slots)]
             starts.append(np.r_[now[:nb], u, np.zeros(count - len(u))])
-            geometries.append(SlotGeometry.of([s for _, (s, _) in added] + [slot], count))
-        free_row = np.arange(nb + count) < nb + len(added) + 1
+            geometries.append(SlotGeometry.of([s for _, (s, _) in added]
+                                              + [s for s, _ in slots], count))
+            free.append(np.arange(nb + count) < nb + len(u))
         res = _slot_fits(held_off, record, n_sel, settings, np.asarray(starts),
-                         np.tile(free_row, (len(candidates), 1)), geometries)
+                         np.asarray(free), geometries)
         return [Refit(effect, res[i], res[i].model.with_effects(g))
                 for i, ((effect, _), g) in enumerate(zip(candidates, geometries))]
 
@@ -318,9 +323,11 @@ def _candidates(rnd) -> list[dict]:
     score = {s["effect"]: s["score_scaled"] for s in rnd.scores}
     rows = []
     for name, c in rnd.refits.items():
-        (p,) = c.effect.parameters
+        p, *shape = c.effect.parameters  # the strength first
         rows.append({"effect": name, "score": score[name],
                      "value": float(np.asarray(getattr(c.model, p.target))), "unit": p.unit,
+                     **({"shape": {q.name: float(np.asarray(getattr(c.model, q.target)))
+                                   for q in shape}} if shape else {}),
                      "delta_bic": c.delta_bic, "rms_selection": c.evaluation.gap_train,
                      "rms_confirmation": c.evaluation.gap_heldout,
                      "converged": bool(c.fit.converged), "accepted": name == rnd.added})
@@ -375,7 +382,7 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
     # one program (the chosen effects held off in the baseline's fit)
     ch_fit = [_channel(tau_fit, p[:n_fit], settings.substeps)]
     final_set = ParameterSet.resolve(base.model, baseline_parameters() + [
-        effect_parameter(c) for c in chosen])
+        q for c in chosen for q in effect_parameters(c)])
     nb, fits = len(BASELINE_FIELDS), 1 + bool(chosen)
     pair = fit_many(build_system(u_fit, tau_fit, _values(base.model)), final_set, ch_fit,
                     settings.fit, starts=np.stack([final_set.read(base.model),
