@@ -642,3 +642,25 @@ def test_real_record_full_study_from_the_cli(tmp_path):
     assert (out / "figures" / "actuator_fit.png").exists()
     m = tomllib.loads((out / "model.toml").read_text())
     assert m["effects"] == s["effects"]
+
+
+@needs_real
+@pytest.mark.expensive
+def test_real_record_study_with_the_compliant_load(tmp_path):
+    """docs/fitting.md, "A second mechanical mode": among the candidates, the compliant
+    load is added and fits the windows it sees better, but predicts the test window
+    worse than the baseline; the test window drives the valve further negative than
+    any fitted row."""
+    shipped = (REPO / "sweeps" / "fit_actuator.toml").read_text()
+    listed = '"air_stiffness", "flow_saturation"]'
+    assert listed in shipped
+    config = tmp_path / "fit.toml"
+    config.write_text(shipped.replace(listed, listed[:-1] + ', "load_compliance"]'))
+    out = tmp_path / "fit"
+    assert main(["fit", str(config), "--out", str(out), "--data", str(REAL)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert "load_compliance" in s["effects"]
+    assert s["rms"]["fit"]["augmented"] < s["rms"]["fit"]["baseline"]
+    assert s["rms"]["test"]["augmented"] > s["rms"]["test"]["baseline"]
+    rec = read_actuator_record(REAL)
+    assert rec.u[:384].min() > -0.9 and rec.u[384:].min() < -1.2

@@ -65,9 +65,9 @@ EFFECTS = {e.name: e for e in (
 
 #: The candidates a study tries unless told otherwise: the one-field effects.
 #: ``load_compliance`` (a second mechanical mode) is tried only by name: on the
-#: benchmark record's selection window it fits the ringing by swapping the roles of
-#: the two modes, with φ and ζ₂ at their bounds (docs/fitting.md, "The oscillation
-#: after sample 390"), which is not an identification.
+#: benchmark record the search adds it by swapping the roles of the two modes, and
+#: the final fit puts φ against its bound and leaves ζ₂ undetermined (docs/fitting.md,
+#: "The oscillation after sample 390"), which is not an identification.
 DEFAULT_CANDIDATES = tuple(name for name, e in EFFECTS.items() if len(e.parameters) == 1)
 
 
