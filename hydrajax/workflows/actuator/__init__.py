@@ -1,9 +1,10 @@
 """Grey-box fit of a sampled valve–chamber–load record (scaled units, time in samples).
 
 * :func:`read_actuator_record` — the CSV record (columns ``k``, ``u``, ``p``);
-* :data:`EFFECTS`, :func:`baseline_parameters`, :func:`build_system` — the
-  model of :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem`
-  as a fit target;
+* :data:`EFFECTS` (:data:`DEFAULT_CANDIDATES` the ones a study tries unless
+  told), :func:`baseline_parameters`, :func:`build_system` — the model of
+  :class:`hydrajax.systems.actuator_benchmark.ActuatorBenchmarkSystem` as a fit
+  target;
 * :func:`run_study` — ARX reference, baseline fit, effect search
   (:mod:`hydrajax.workflows.effect_search`: score test, refit, BIC,
   confirmation window), final refit and free-simulation errors;
