@@ -52,8 +52,8 @@ The compliant load is not in the thesis either: a fraction φ of the moving
 mass (the arm the actuator drives, say) is attached to the piston through a
 spring and a damper instead of rigidly, the two-mass model of a compliant
 load (Merritt, *Hydraulic Control Systems*, 1967, on structural compliance
-and load resonance). Its own natural frequency is ω₂ = Δt √(k_2/(φ m)) [rad/sample] and its damping ratio ζ₂. The
-total momentum is that of the rigid load ((1 − φ) dw/dτ + φ dw₂/dτ is the
+and load resonance). Its own natural frequency is ω₂ = Δt √(k_2/(φ m))
+[rad/sample] and its damping ratio ζ₂. The total momentum is that of the rigid load ((1 − φ) dw/dτ + φ dw₂/dτ is the
 baseline's force), so at φ = 0 the piston's equation is the baseline's and
 (x₂, w₂) only follow it. Coupled to the oil column, the load adds a second
 mechanical mode to the hydraulic one: the pressure can ring at a lightly
@@ -101,7 +101,8 @@ class ActuatorBenchmarkSystem(AbstractSystem):
 
     States (x, w, p, x₂, w₂): scaled position [output unit·sample], scaled velocity
     [output unit], the output pressure p [output unit], and the scaled position and
-    velocity of the compliantly attached mass (equal to x, w when φ = 0).
+    velocity of the compliantly attached mass (which follows the piston through its
+    spring and damper, and acts on it only when φ > 0).
 
     Attributes:
         input: u(τ), the input signal over τ [samples] (a cubic spline through the samples).

@@ -302,16 +302,16 @@ def _refit_in_one_call(record: ActuatorRecord, settings: ActuatorStudySettings):
         u_added = [to_u(v) for (_, (_, to_u)), v in zip(added, now[nb:])]
         held_off = ParameterSet(tuple(p for p, _ in added)).insert(
             model, jnp.zeros(len(added))) if added else model
-        starts, geometries, free = [], [], []
+        starts, geometries, free_rows = [], [], []
         for effect, _ in candidates:
             slots = [candidate_slot(p) for p in effect.parameters]
             u = u_added + [to_u(p.start) for p, (_, to_u) in zip(effect.parameters, slots)]
             starts.append(np.r_[now[:nb], u, np.zeros(count - len(u))])
             geometries.append(SlotGeometry.of([s for _, (s, _) in added]
                                               + [s for s, _ in slots], count))
-            free.append(np.arange(nb + count) < nb + len(u))
+            free_rows.append(np.arange(nb + count) < nb + len(u))
         res = _slot_fits(held_off, record, n_sel, settings, np.asarray(starts),
-                         np.asarray(free), geometries)
+                         np.asarray(free_rows), geometries)
         return [Refit(effect, res[i], res[i].model.with_effects(g))
                 for i, ((effect, _), g) in enumerate(zip(candidates, geometries))]
 
