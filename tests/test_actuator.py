@@ -40,6 +40,7 @@ from hydrajax.workflows.actuator.data import ActuatorRecord
 from hydrajax.workflows.actuator.model import BASELINE_FIELDS, SampledOutput, effect_parameters
 from hydrajax.workflows.actuator.study import (
     ActuatorStudySettings,
+    added_line,
     _refit_in_one_call,
     fit_baseline,
     run_study,
@@ -426,6 +427,16 @@ def test_study_compiles_one_fit_program_for_the_search_and_one_for_the_final_fit
     est = dict(zip(study.final.names, np.asarray(study.final.estimates)))
     se = dict(zip(study.final.names, np.asarray(study.final.standard_errors)))
     assert abs(est["input_delay"] - 1.5) < 4 * se["input_delay"] + 0.02
+
+
+def test_the_added_effect_line_gives_every_field_and_an_unconverged_refit():
+    one = {"effect": "input_delay", "value": 4.267, "unit": "sample", "converged": True}
+    assert added_line(one) == "added input_delay = 4.267 sample"
+    three = {"effect": "load_compliance", "value": 0.68750292, "unit": "1",
+             "shape": {"omega_2": 0.26315263, "zeta_2": 0.0020627873}, "converged": False}
+    assert added_line(three) == (
+        "added load_compliance = 0.6875 1, omega_2 = 0.2632, zeta_2 = 0.002063 (its refit "
+        "stopped at the step limit, not converged)")
 
 
 def _record(u, p):

@@ -335,6 +335,15 @@ def _candidates(rnd) -> list[dict]:
     return rows
 
 
+def added_line(row: dict) -> str:
+    """The progress line for an added candidate (a row of a round's ranking): its
+    values, and whether its refit stopped short of convergence (the search takes the
+    ΔBIC at the refit's last point, which then understates the gain)."""
+    shape = "".join(f", {k} = {v:.4g}" for k, v in row.get("shape", {}).items())
+    short = "" if row["converged"] else " (its refit stopped at the step limit, not converged)"
+    return f"added {row['effect']} = {row['value']:.4g} {row['unit']}{shape}{short}"
+
+
 def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progress=None) -> \
         ActuatorStudy:
     """The whole study (module doc) on ``record`` (must have ``p``)."""
@@ -365,7 +374,7 @@ def run_study(record: ActuatorRecord, settings: ActuatorStudySettings, *, progre
         rounds.append({"confirmation_rms_before": now, "candidates": rows})
         if rnd.added is not None:
             (d,) = [d for d in rows if d["accepted"]]
-            say(f"added {d['effect']} = {d['value']:.4g} {d['unit']}")
+            say(added_line(d))
 
     candidates = [EFFECTS[c] for c in settings.candidates]
     pset = ParameterSet.resolve(base.model, full_parameters(baseline_parameters(), candidates))
