@@ -12,6 +12,8 @@ at the first sample with :func:`hydrajax.kernel.fixed_step.simulate_fixed_step`
 
 from __future__ import annotations
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -73,12 +75,12 @@ DEFAULT_CANDIDATES = tuple(name for name, e in EFFECTS.items() if len(e.paramete
 
 def effect_parameters(name: str, prefix: str = "") -> list[FitParameter]:
     """Effect ``name``'s fields as :class:`FitParameter` s at ``prefix`` + the field (the
-    fits of the chosen structure): named after the effect when it has one field, else
-    ``effect.symbol``."""
+    fits of the chosen structure): :meth:`EffectParameter.fit_parameter` (named
+    ``effect.symbol``), named after the effect alone when it has one field."""
     parameters = EFFECTS[name].parameters
-    return [FitParameter(name if len(parameters) == 1 else f"{name}.{p.name}",
-                         prefix + p.target, p.lower, p.upper, "linear", p.unit, p.typical)
-            for p in parameters]
+    fitted = [p.fit_parameter(name) for p in parameters]
+    return [dataclasses.replace(f, name=name if len(parameters) == 1 else f.name,
+                                targets=prefix + p.target) for f, p in zip(fitted, parameters)]
 
 
 BASELINE_FIELDS = ("natural_frequency", "damping_ratio", "input_gain", "input_offset",
